@@ -1,0 +1,17 @@
+# Free oscillation of a clamped elastic plate (paper Fig. 4-5, Table 1; Gray, Monaghan & Swift 2001).
+# L = 0.2 m, T = 0.02 m, clamped at x <= 0; first cantilever mode velocity, V0 = 0.01.
+name: oscillating_plate
+benchmark: oscillating_plate
+domain: {min: [-0.05, -0.15], max: [0.3, 0.15]}
+resolution: {dx: 0.002}            # 10 particles through the thickness
+time: {end: 1.0, cfl: 0.2}
+gravity: [0.0, 0.0]
+solids:
+  plate:
+    shape: {box: {min: [0.0, -0.01], max: [0.2, 0.01]}}
+    clamp: {box: {min: [-0.008, -0.01], max: [0.0, 0.01]}}
+    material: {density: 1000, bulk_modulus: 3.25e6, poisson: 0.3975}
+    initial_velocity: {cantilever_mode: {kL: 1.875, V0: 0.01}}
+probes:
+  tip: {kind: solid_point, body: plate, at: [0.2, 0.0]}
+output: {every: 0.01, frames: true, video: true}

@@ -1,0 +1,49 @@
+"""taichi_fsi: fully Lagrangian SPH fluid-structure interaction (ISPH fluid + TLSPH solid) on Taichi.
+
+API::
+
+    import taichi_fsi as tf
+    tf.init(arch="cpu", precision="f64")          # once per process (the CLI does it for you)
+    sim = tf.Simulation.from_scene("scenes/oscillating_plate.yaml",
+                                   overrides={"resolution.dx": 0.004, "time.end": 0.3})
+    sim.run()
+    probes = sim.probe_arrays()                    # dict of numpy arrays, column "t" first
+"""
+__version__ = "0.1.0"
+
+_initialised = None
+
+
+def init(arch: str = "cpu", precision: str = None, **kwargs):
+    """Call ti.init once with the requested arch (cpu|gpu) and precision (f32|f64; default f64 on
+    CPU, f32 on GPU). A second call with other settings is an error: Taichi cannot re-initialise
+    without discarding every field."""
+    global _initialised
+    import taichi as ti
+    if precision is None:
+        precision = "f64" if arch == "cpu" else "f32"
+    if arch not in ("cpu", "gpu"):
+        raise ValueError(f"arch = {arch!r}: must be cpu or gpu")
+    if precision not in ("f32", "f64"):
+        raise ValueError(f"precision = {precision!r}: must be f32 or f64")
+    want = (arch, precision)
+    if _initialised is not None:
+        if _initialised != want:
+            raise RuntimeError(f"taichi_fsi already initialised with {_initialised}, cannot switch to {want}")
+        return
+    fp = ti.f64 if precision == "f64" else ti.f32
+    ti.init(arch=ti.cpu if arch == "cpu" else ti.gpu, default_fp=fp, default_ip=ti.i32,
+            log_level=kwargs.pop("log_level", ti.WARN), **kwargs)
+    _initialised = want
+
+
+def ensure_taichi():
+    if _initialised is None:
+        init()
+
+
+def __getattr__(name):
+    if name == "Simulation":
+        from .simulation import Simulation
+        return Simulation
+    raise AttributeError(name)

@@ -1,0 +1,155 @@
+"""Command line: taichi-fsi run | check | render | bench | sweep | playground.
+
+Scene errors exit with status 2 and one line on stderr naming the key, the value and the rule,
+before anything is simulated. An unstable run exits 3, an error 4.
+"""
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from .config import SceneError, load_scene
+
+
+def _add_scene_args(p):
+    p.add_argument("scene", help="scene YAML file")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scene key, value parsed as YAML (repeatable)")
+
+
+def _add_ti_args(p):
+    p.add_argument("--arch", choices=("cpu", "gpu"), default="cpu")
+    p.add_argument("--precision", choices=("f32", "f64"), default=None,
+                   help="floating point precision (default f64 on cpu, f32 on gpu)")
+
+
+class Progress:
+    """tqdm bar over simulated time: dt, PCG iterations, solid sub-steps, ETA."""
+
+    def __init__(self, sim, quiet):
+        self.bar = None
+        if quiet:
+            return
+        from tqdm import tqdm
+        self.end = sim.cfg.time.end
+        self.bar = tqdm(total=self.end, unit="s(sim)", bar_format="{l_bar}{bar}| {n:.4f}/{total:.4f} s "
+                        "[{elapsed}<{remaining}] {postfix}", file=sys.stderr, dynamic_ncols=True)
+        self._last = 0.0
+        self._shown = 0.0
+
+    def update(self, sim):
+        if self.bar is None:
+            return
+        now = time.perf_counter()
+        if now - self._shown < 0.2 and sim.t < self.end - 1e-12:
+            return
+        self._shown = now
+        self.bar.update(sim.t - self._last)
+        self._last = sim.t
+        post = {"dt": f"{sim.last_dt:.2e}", "step": sim.steps}
+        if sim.pcg_iters:
+            post["pcg"] = sim.pcg_iters[-1]
+        if sim.solid is not None:
+            post["sub"] = sim.substeps_total
+        self.bar.set_postfix(post, refresh=False)
+
+    def close(self):
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _load(args):
+    try:
+        return load_scene(args.scene, args.overrides)
+    except SceneError as e:
+        print(f"taichi-fsi: scene error: {e}", file=sys.stderr)
+        sys.exit(2)
+
+
+def cmd_run(args):
+    cfg, raw = _load(args)
+    if args.end_time is not None:
+        from .config import apply_overrides, build_scene
+        try:
+            raw = apply_overrides(raw, {"time.end": args.end_time})
+            cfg = build_scene(raw)
+        except SceneError as e:
+            print(f"taichi-fsi: scene error: {e}", file=sys.stderr)
+            sys.exit(2)
+    import taichi_fsi
+    taichi_fsi.init(args.arch, args.precision)
+    from .simulation import Simulation
+    out = Path(args.out) if args.out else Path("renders") / cfg.name
+    sim = Simulation(cfg, raw, out_dir=out, render=not args.no_render, quiet=args.quiet)
+    bar = Progress(sim, args.quiet)
+    summary = sim.run(progress=bar)
+    if not args.quiet:
+        print(f"{summary['status']}: {cfg.name} t = {summary['sim_time']:.4g} s in {summary['steps']} steps, "
+              f"{summary['wall_time_s']:.1f} s wall -> {out}", file=sys.stderr)
+        for k, v in summary["metrics"].items():
+            print(f"  {k}: {v}", file=sys.stderr)
+    if summary["status"] != "ok":
+        print(f"taichi-fsi: {summary['status']}: {summary['message']}", file=sys.stderr)
+        return 3 if summary["status"] == "unstable" else 4
+    return 0
+
+
+def cmd_check(args):
+    cfg, raw = _load(args)
+    from .geometry import fluid_layout, solid_layout, wall_layout
+    from .simulation import estimated_limits, planned_stages
+    print(f"scene {cfg.name}: dx = {cfg.dx:g} m, h = {cfg.h:g} m, support 2h = {2 * cfg.h:g} m")
+    for label, lay in (("fluid", fluid_layout(cfg)), ("wall", wall_layout(cfg)), ("solid", solid_layout(cfg))):
+        per = ", ".join(f"{n} {lay.count(n)}" for n in lay.names)
+        print(f"  {label} particles: {lay.n}" + (f" ({per})" if per else ""))
+    lim = estimated_limits(cfg)
+    for k, v in lim.items():
+        if k in ("h", "support"):
+            continue
+        if isinstance(v, dict):
+            v = ", ".join(f"{n} {x:.4g}" for n, x in v.items())
+        elif isinstance(v, float):
+            v = f"{v:.4g}"
+        print(f"  {k}: {v}")
+    print(f"  stages: {planned_stages(cfg)}")
+    print(f"  probes: {', '.join(f'{n} ({p.kind})' for n, p in cfg.probes.items()) or 'none'}")
+    return 0
+
+
+def cmd_render(args):
+    from .render import render_run_dir
+    import taichi_fsi
+    taichi_fsi.init("cpu", None)
+    render_run_dir(Path(args.run_dir), field=args.field, fps=args.fps)
+    return 0
+
+
+def build_parser():
+    ap = argparse.ArgumentParser(prog="taichi-fsi", description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    p = sub.add_parser("run", help="simulate a scene")
+    _add_scene_args(p)
+    _add_ti_args(p)
+    p.add_argument("--out", help="output folder (default renders/<scene name>/)")
+    p.add_argument("--end-time", type=float, default=None, help="override time.end")
+    p.add_argument("--no-render", action="store_true", help="write no frames, video or figures")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(fn=cmd_run)
+    p = sub.add_parser("check", help="validate a scene and print what it implies, without simulating")
+    _add_scene_args(p)
+    p.set_defaults(fn=cmd_check)
+    p = sub.add_parser("render", help="remake frames and video from a run's saved states")
+    p.add_argument("run_dir")
+    p.add_argument("--field", default=None)
+    p.add_argument("--fps", type=int, default=None)
+    p.set_defaults(fn=cmd_render)
+    return ap
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
+    return args.fn(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

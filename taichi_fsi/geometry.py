@@ -1,0 +1,119 @@
+"""Initial particle layouts from the scene's shapes (numpy, set-up only).
+
+A ``box`` is filled at the lattice points ``min + (i + 1/2) dx`` that lie inside it. A wall
+``box_outline`` names a tank's inner faces; its ``layers`` rows of wall particles sit outside them
+(the floor and top rows span the corners). A solid's ``clamp`` box adds particles held at U = 0;
+wall particles inside a clamp (within dx/2) give way to the clamp's.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Dict, List
+
+import numpy as np
+
+from .config import Box, SceneConfig
+
+
+def lattice_count(length: float, dx: float) -> int:
+    """Number of points min + (i + 1/2) dx strictly inside an interval of this length."""
+    return max(0, int(np.ceil(length / dx - 0.5 - 1e-9)))
+
+
+def fill_box(b: Box, dx: float) -> np.ndarray:
+    nx = lattice_count(b.max[0] - b.min[0], dx)
+    ny = lattice_count(b.max[1] - b.min[1], dx)
+    i, j = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
+    x = b.min[0] + (i.ravel() + 0.5) * dx
+    y = b.min[1] + (j.ravel() + 0.5) * dx
+    return np.stack([x, y], axis=1)
+
+
+def _rect_points(x0, y0, x1, y1, dx):
+    return fill_box(Box(min=(x0, y0), max=(x1, y1)), dx)
+
+
+def outline_layers(b: Box, dx: float, layers: int, open_top: bool) -> np.ndarray:
+    (x0, y0), (x1, y1) = b.min, b.max
+    t = layers * dx
+    parts = [_rect_points(x0 - t, y0 - t, x1 + t, y0, dx),  # floor with corners
+             _rect_points(x0 - t, y0, x0, y1, dx),  # left
+             _rect_points(x1, y0, x1 + t, y1, dx)]  # right
+    if not open_top:
+        parts.append(_rect_points(x0 - t, y1, x1 + t, y1 + t, dx))
+    return np.concatenate(parts, axis=0)
+
+
+def _inside(x: np.ndarray, b: Box, margin: float) -> np.ndarray:
+    return ((x[:, 0] > b.min[0] - margin) & (x[:, 0] < b.max[0] + margin)
+            & (x[:, 1] > b.min[1] - margin) & (x[:, 1] < b.max[1] + margin))
+
+
+@dataclass
+class Layout:
+    """Particles of one phase: positions and the index of the block each belongs to."""
+    x: np.ndarray  # (n, 2)
+    block: np.ndarray  # (n,) int32, index into names
+    names: List[str]
+    extra: Dict[str, np.ndarray]
+
+    @property
+    def n(self) -> int:
+        return len(self.x)
+
+    def count(self, name: str) -> int:
+        return int(np.sum(self.block == self.names.index(name)))
+
+
+def _layout(pieces, names, extra_keys=()):
+    xs = [p[0] for p in pieces]
+    if not xs:
+        return Layout(np.zeros((0, 2)), np.zeros(0, np.int32), names, {k: np.zeros(0) for k in extra_keys})
+    x = np.concatenate(xs, axis=0)
+    block = np.concatenate([np.full(len(p[0]), p[1], np.int32) for p in pieces])
+    extra = {k: np.concatenate([p[2][k] for p in pieces]) for k in extra_keys}
+    return Layout(x, block, names, extra)
+
+
+def fluid_layout(cfg: SceneConfig) -> Layout:
+    dx = cfg.dx
+    names = list(cfg.fluids)
+    pieces = [(fill_box(b.shape.box, dx), i, {}) for i, b in enumerate(cfg.fluids.values())]
+    return _layout(pieces, names)
+
+
+def solid_layout(cfg: SceneConfig) -> Layout:
+    """Solid particles: each body's box plus its clamp box; extra['clamped'] flags clamp particles."""
+    dx = cfg.dx
+    names = list(cfg.solids)
+    pieces = []
+    for i, s in enumerate(cfg.solids.values()):
+        body = fill_box(s.shape.box, dx)
+        clamp_pts = fill_box(s.clamp.box, dx) if s.clamp is not None else np.zeros((0, 2))
+        if len(clamp_pts):  # a clamp overlapping the body itself: the body's particles there are clamped
+            inb = _inside(body, s.clamp.box, -1e-9 * dx)
+            clamp_pts = clamp_pts[~_inside(clamp_pts, s.shape.box, 0.49 * dx)]
+            clamped = np.concatenate([inb, np.ones(len(clamp_pts), bool)])
+        else:
+            clamped = np.zeros(len(body), bool)
+        x = np.concatenate([body, clamp_pts], axis=0)
+        pieces.append((x, i, {"clamped": clamped.astype(np.int32)}))
+    return _layout(pieces, names, ("clamped",))
+
+
+def wall_layout(cfg: SceneConfig) -> Layout:
+    """Wall particles; extra['velocity'] is each particle's prescribed velocity."""
+    dx = cfg.dx
+    names = list(cfg.walls)
+    clamps = [s.clamp.box for s in cfg.solids.values() if s.clamp is not None]
+    pieces = []
+    for i, w in enumerate(cfg.walls.values()):
+        if w.shape.kind == "box":
+            x = fill_box(w.shape.box, dx)
+        else:
+            x = outline_layers(w.shape.box_outline, dx, w.layers, w.open_top)
+        for c in clamps:
+            x = x[~_inside(x, c, 0.49 * dx)]
+        vel = np.tile(np.asarray(w.velocity, float), (len(x), 1))
+        pieces.append((x, i, {"velocity": vel}))
+    return _layout(pieces, names, ("velocity",))

@@ -1,0 +1,145 @@
+"""Uniform-grid cell list built by a counting sort (the one neighbour search of the package).
+
+Cells are squares of side = the kernel support 2h over the scene domain. ``build(x, n)``:
+
+1. each particle's cell index (and a domain check: a particle outside the domain is reported
+   with its index and position, never clamped);
+2. cell counts, an exclusive prefix sum into ``cell_start``;
+3. a scatter that gives ``order[k]`` = the old index of the particle now at slot k, stable in the
+   old index (the scatter is serial, so the sort and every sum over neighbours are deterministic).
+
+Owners of particle fields then permute them with :meth:`CellGrid.permute` so that the particles of
+each cell are contiguous in memory; after that a neighbour visit walks 3x3 contiguous ranges.
+:meth:`for_each_neighbor` is the single neighbour-visiting helper that every operator uses.
+"""
+
+import math
+
+import numpy as np
+import taichi as ti
+
+
+class DomainError(RuntimeError):
+    """A particle left the simulation domain."""
+
+    def __init__(self, index, position, what="particle"):
+        self.index = int(index)
+        self.position = tuple(float(v) for v in position)
+        super().__init__(f"{what} {self.index} at ({self.position[0]:.6g}, {self.position[1]:.6g}) "
+                         f"left the domain")
+
+
+@ti.data_oriented
+class CellGrid:
+    def __init__(self, lo, hi, cell_size: float, capacity: int):
+        self.lo = (float(lo[0]), float(lo[1]))
+        self.hi = (float(hi[0]), float(hi[1]))
+        self.cell_size = float(cell_size)
+        self.nx = max(1, int(math.ceil((hi[0] - lo[0]) / cell_size)))
+        self.ny = max(1, int(math.ceil((hi[1] - lo[1]) / cell_size)))
+        self.capacity = max(1, int(capacity))
+        ncell = self.nx * self.ny
+        self.cell_count = ti.field(ti.i32, ncell)
+        self.cell_start = ti.field(ti.i32, ncell + 1)
+        self.cell_of = ti.field(ti.i32, self.capacity)
+        self.order = ti.field(ti.i32, self.capacity)
+        self.bad = ti.field(ti.i32, ())
+        self._tmp = {}
+
+    # ---- building -------------------------------------------------------------------------------
+    @ti.func
+    def cell_coord(self, x):
+        return ti.Vector([int(ti.floor((x[0] - self.lo[0]) / self.cell_size)),
+                          int(ti.floor((x[1] - self.lo[1]) / self.cell_size))])
+
+    @ti.kernel
+    def _count(self, x: ti.template(), n: ti.i32):
+        self.bad[None] = -1
+        for c in self.cell_count:
+            self.cell_count[c] = 0
+        for i in range(n):
+            xi = x[i]
+            ok = (xi[0] >= self.lo[0]) and (xi[0] <= self.hi[0]) and (xi[1] >= self.lo[1]) and (xi[1] <= self.hi[1])
+            if not ok:  # also catches NaN
+                ti.atomic_max(self.bad[None], i)
+                self.cell_of[i] = 0
+            else:
+                c = self.cell_coord(xi)
+                cx = ti.min(c[0], self.nx - 1)
+                cy = ti.min(c[1], self.ny - 1)
+                flat = cx * self.ny + cy
+                self.cell_of[i] = flat
+                ti.atomic_add(self.cell_count[flat], 1)
+
+    @ti.kernel
+    def _scan_scatter(self, n: ti.i32):
+        ti.loop_config(serialize=True)
+        for c in range(self.nx * self.ny + 1):
+            if c == 0:
+                self.cell_start[0] = 0
+            else:
+                self.cell_start[c] = self.cell_start[c - 1] + self.cell_count[c - 1]
+        for c in self.cell_count:
+            self.cell_count[c] = 0
+        ti.loop_config(serialize=True)
+        for i in range(n):
+            c = self.cell_of[i]
+            k = self.cell_start[c] + self.cell_count[c]
+            self.cell_count[c] += 1
+            self.order[k] = i
+
+    def build(self, x, n: int, what: str = "particle"):
+        """Bin n particles of position field x. Raises DomainError if one is outside the domain."""
+        if n > self.capacity:
+            raise ValueError(f"CellGrid capacity {self.capacity} < {n} particles")
+        self._count(x, n)
+        bad = int(self.bad[None])
+        if bad >= 0:
+            raise DomainError(bad, x[bad], what)
+        self._scan_scatter(n)
+
+    # ---- permuting particle fields into cell order ----------------------------------------------
+    @ti.kernel
+    def _gather(self, f: ti.template(), tmp: ti.template(), n: ti.i32):
+        for k in range(n):
+            tmp[k] = f[self.order[k]]
+        for k in range(n):
+            f[k] = tmp[k]
+
+    def permute(self, fields, n: int):
+        """Reorder each field's first n entries into cell order (after build)."""
+        for f in fields:
+            n_, m_ = getattr(f, "n", 0), getattr(f, "m", 0)
+            key = (f.dtype, n_, m_, f.shape)
+            if key not in self._tmp:
+                if m_ > 1:
+                    self._tmp[key] = ti.Matrix.field(n_, m_, f.dtype, f.shape)
+                elif n_:
+                    self._tmp[key] = ti.Vector.field(n_, f.dtype, f.shape)
+                else:
+                    self._tmp[key] = ti.field(f.dtype, f.shape)
+            self._gather(f, self._tmp[key], n)
+
+    def order_numpy(self, n: int) -> np.ndarray:
+        return self.order.to_numpy()[:n]
+
+    # ---- visiting neighbours --------------------------------------------------------------------
+    @ti.func
+    def for_each_neighbor(self, i, xi, task: ti.template(), ret: ti.template()):
+        """Call task(i, j, ret) for every particle j (of the set this grid was built on, in cell
+        order) in the 3x3 cells around position xi. The task filters by distance and j == i."""
+        c = self.cell_coord(xi)
+        for ox, oy in ti.static(ti.ndrange((-1, 2), (-1, 2))):
+            cx = c[0] + ox
+            cy = c[1] + oy
+            if 0 <= cx < self.nx and 0 <= cy < self.ny:
+                flat = cx * self.ny + cy
+                for j in range(self.cell_start[flat], self.cell_start[flat + 1]):
+                    task(i, j, ret)
+
+
+def brute_force_pairs(x: np.ndarray, radius: float):
+    """Reference neighbour pairs (i, j), i != j, |x_i - x_j| < radius (tests)."""
+    d = np.linalg.norm(x[:, None, :] - x[None, :, :], axis=-1)
+    i, j = np.nonzero((d < radius) & ~np.eye(len(x), dtype=bool))
+    return set(zip(i.tolist(), j.tolist()))

@@ -1,0 +1,69 @@
+"""Run output: atomic file writes, probes.csv, summary.json, scene.resolved.yaml.
+
+Every file is written to a temporary name in the same folder and renamed into place, so a crash
+never leaves a half-written file. Only this module and the renderer write into a run folder.
+"""
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+
+def atomic_write_bytes(path, data: bytes):
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def atomic_write_text(path, text: str):
+    atomic_write_bytes(path, text.encode())
+
+
+def _jsonable(o):
+    if isinstance(o, dict):
+        return {str(k): _jsonable(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_jsonable(v) for v in o]
+    if isinstance(o, (np.integer,)):
+        return int(o)
+    if isinstance(o, (np.floating, float)):
+        v = float(o)
+        return v if np.isfinite(v) else None
+    if isinstance(o, np.ndarray):
+        return _jsonable(o.tolist())
+    return o
+
+
+def write_json(path, obj):
+    atomic_write_text(path, json.dumps(_jsonable(obj), indent=2, sort_keys=False) + "\n")
+
+
+def write_csv(path, columns, rows):
+    lines = [",".join(columns)]
+    for r in rows:
+        lines.append(",".join(f"{v:.9g}" for v in r))
+    atomic_write_text(path, "\n".join(lines) + "\n")
+
+
+def read_probes_csv(path):
+    """probes.csv -> dict column -> numpy array."""
+    data = np.genfromtxt(path, delimiter=",", names=True)
+    data = np.atleast_1d(data)
+    return {n: np.asarray(data[n], float) for n in data.dtype.names}
+
+
+def write_npz(path, arrays: dict):
+    import io
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)
+    atomic_write_bytes(path, buf.getvalue())

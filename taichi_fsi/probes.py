@@ -1,0 +1,59 @@
+"""Probes: named point measurements sampled after every outer step into probes.csv.
+
+Kinds (config.PROBE_KINDS):
+- ``solid_point``: the solid particle nearest ``at`` in the reference configuration; columns
+  ``<name>_ux``, ``<name>_uy`` (displacement from the reference position).
+- ``fluid_front``: largest x of the fluid (of ``body`` if given); column ``<name>``.
+- ``pressure``: kernel-interpolated fluid pressure at ``at`` (Shepard-normalised); column ``<name>``.
+
+Probes read from the solvers' query methods only; they never reach into kernels.
+"""
+import numpy as np
+
+
+class ProbeSet:
+    def __init__(self, cfg, sim):
+        self.cfg = cfg
+        self.sim = sim
+        self.columns = ["t"]
+        self.rows = []
+        self._solid = []  # (name, particle index)
+        self._front = []  # (name, block or None)
+        self._pressure = []  # (name, point)
+        for name, p in cfg.probes.items():
+            if p.kind == "solid_point":
+                self._solid.append((name, sim.solid.nearest_particle(p.body, p.at)))
+                self.columns += [f"{name}_ux", f"{name}_uy"]
+            elif p.kind == "fluid_front":
+                self._front.append((name, p.body))
+                self.columns.append(name)
+            elif p.kind == "pressure":
+                self._pressure.append((name, p.at))
+                self.columns.append(name)
+        every = cfg.output.probe_every
+        self._every = every
+        self._next_t = 0.0
+        self._solid_idx = np.array([i for _, i in self._solid], dtype=np.int64)
+        self._points = np.array([a for _, a in self._pressure], float).reshape(-1, 2)
+
+    def sample(self, t, force=False):
+        if self._every is not None and not force and t + 1e-12 < self._next_t:
+            return
+        if self._every is not None:
+            self._next_t = (np.floor(t / self._every + 1e-9) + 1) * self._every
+        row = [t]
+        if len(self._solid_idx):
+            u = self.sim.solid.displacement_of(self._solid_idx)
+            row += list(u.reshape(-1))
+        for _, block in self._front:
+            row.append(self.sim.fluid.front(block))
+        if len(self._points):
+            row += list(self.sim.fluid.pressure_at(self._points))
+        self.rows.append(row)
+
+    def table(self):
+        return self.columns, self.rows
+
+    def arrays(self):
+        a = np.asarray(self.rows, float).reshape(-1, len(self.columns))
+        return {c: a[:, i] for i, c in enumerate(self.columns)}

@@ -1,0 +1,297 @@
+"""The stepper: builds only the physics a scene has and composes it, one outer step at a time.
+
+A step reads like the paper's algorithm (METHOD.md sections 2, 5):
+
+    fluid scene:  dt_F from CFL / viscous limits (or time.dt)
+                  1. fluid projection step (predict, PPE by PCG, correct, advect, shift, re-bin);
+                     solid particles enter it as a moving wall; it leaves the pressure load on the solid
+                  2. solid sub-steps: n_sub central-difference steps of dt_F / n_sub under that load
+    solid-only:   one outer step = n_sub solid steps (n_sub from output.probe_every / dt_S)
+
+After each step the probes are sampled, stability is checked, and output is written at
+``output.every``. Physics modules never see YAML or CLI flags: they take the SceneConfig.
+"""
+import math
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from . import output as io
+from .config import SceneConfig, load_scene, resolved_dict
+from .geometry import fluid_layout, solid_layout, wall_layout
+from .neighbors import DomainError
+from .probes import ProbeSet
+
+
+class UnstableError(RuntimeError):
+    """The run went unstable; the message says what, where and when."""
+
+
+def solid_substeps(cfg: SceneConfig, dt_fluid: float, dt_solid_stable: float) -> int:
+    """Solid sub-steps per fluid step (solid_solver.substeps: auto | paper | N)."""
+    mode = cfg.solid_solver.substeps
+    if mode == "auto":
+        return max(1, int(math.ceil(dt_fluid / dt_solid_stable - 1e-9)))
+    if mode == "paper":
+        return 100
+    return int(mode)
+
+
+def planned_stages(cfg: SceneConfig):
+    """The physics stages a scene runs (summary.json `stages`): only what it has."""
+    s = []
+    if cfg.has_fluid:
+        s.append("fluid")
+        if cfg.shifting.scheme != "none":
+            s.append("shifting")
+    if cfg.has_solid:
+        s.append("solid")
+    if cfg.has_fluid and cfg.has_solid:
+        s.append("coupling")
+    return s
+
+
+def estimated_limits(cfg: SceneConfig):
+    """Time-step limits a scene implies, before running (for `taichi-fsi check`)."""
+    out = {"h": cfg.h, "support": 2 * cfg.h}
+    g = float(np.hypot(*cfg.gravity))
+    if cfg.has_fluid:
+        height = max(b.shape.box.max[1] - b.shape.box.min[1] for b in cfg.fluids.values())
+        u_est = max(np.sqrt(2 * g * height), 1e-9)
+        nu = max(b.dynamic_viscosity / b.density for b in cfg.fluids.values())
+        out["fluid_u_max_estimate"] = u_est
+        out["fluid_dt_cfl"] = cfg.time.cfl * cfg.h / u_est
+        out["fluid_dt_viscous"] = cfg.time.viscous_cfl * cfg.h ** 2 / nu if nu > 0 else float("inf")
+        out["fluid_dt"] = cfg.time.dt or min(out["fluid_dt_cfl"], out["fluid_dt_viscous"])
+    if cfg.has_solid:
+        cp = max(s.material.p_wave_speed for s in cfg.solids.values())
+        out["solid_sound_speed_c0"] = {n: s.material.sound_speed for n, s in cfg.solids.items()}
+        out["solid_p_wave_speed"] = cp
+        out["solid_dt"] = cfg.solid_solver.dt_safety * cfg.h / cp
+        if cfg.has_fluid:
+            out["solid_substeps_per_fluid_step"] = solid_substeps(cfg, out["fluid_dt"], out["solid_dt"])
+    return out
+
+
+class Simulation:
+    """One scene run. ``Simulation.from_scene(path, overrides)`` is the API entry point."""
+
+    def __init__(self, cfg: SceneConfig, raw: dict = None, out_dir=None, render: bool = True,
+                 quiet: bool = True):
+        self.cfg = cfg
+        self.raw = raw
+        self.out_dir = Path(out_dir) if out_dir is not None else None
+        self.render_enabled = render
+        self.quiet = quiet
+        self.t = 0.0
+        self.steps = 0
+        self.substeps_total = 0
+        self.timers = defaultdict(float)
+        self.pcg_iters = []
+        self.pcg_not_converged = 0
+        self.last_dt = None
+        self.solid = None
+        self.fluid = None
+        if cfg.has_solid:
+            from .solid import SolidSolver
+            self.solid = SolidSolver(cfg, solid_layout(cfg))
+        if cfg.has_fluid:
+            from .fluid import FluidSolver
+            self.fluid = FluidSolver(cfg, fluid_layout(cfg), wall_layout(cfg), solid=self.solid)
+        self.probes = ProbeSet(cfg, self)
+        self._next_probe_t = 0.0
+        self._frame_index = 0
+        self._next_frame_t = 0.0
+        self.renderer = None
+
+    @classmethod
+    def from_scene(cls, path, overrides=None, **kwargs):
+        """Load a scene file, apply overrides ({"a.b": value} or ["a.b=value"]) and build it.
+
+        ti.init must have been called (taichi_fsi.init or the CLI does it)."""
+        from . import ensure_taichi
+        ensure_taichi()
+        cfg, raw = load_scene(path, overrides)
+        return cls(cfg, raw, **kwargs)
+
+    # ---- what runs ------------------------------------------------------------------------------
+    @property
+    def stages(self):
+        return planned_stages(self.cfg)
+
+    def particle_counts(self):
+        return {"fluid": self.fluid.n_fluid if self.fluid else 0,
+                "wall": self.fluid.n_wall if self.fluid else int(wall_layout(self.cfg).n),
+                "solid": self.solid.n if self.solid else 0}
+
+    # ---- time step ------------------------------------------------------------------------------
+    def _dt_solid_outer(self):
+        cfg = self.cfg
+        dts = self.solid.stable_dt()
+        if cfg.time.dt is not None:
+            target = cfg.time.dt
+        else:
+            target = cfg.output.probe_every or cfg.output.every / 20.0
+        mode = cfg.solid_solver.substeps
+        nsub = int(mode) if mode not in ("auto", "paper") else max(1, int(math.ceil(target / dts - 1e-9)))
+        if mode == "paper":
+            nsub = 100
+        return target, nsub
+
+    def step(self):
+        """Advance one outer step. Raises UnstableError / DomainError on failure."""
+        cfg = self.cfg
+        remaining = cfg.time.end - self.t
+        if self.fluid is not None:
+            dt = cfg.time.dt if cfg.time.dt is not None else self.fluid.max_dt()
+            dt = min(dt, remaining) if remaining > 1e-12 else dt
+            nsub = solid_substeps(cfg, dt, self.solid.stable_dt()) if self.solid is not None else 0
+            t0 = time.perf_counter()
+            stats = self.fluid.step(dt)  # 1. projection step (+ pressure load on the solid)
+            for k, v in stats.get("timers", {}).items():
+                self.timers[k] += v
+            self.timers["fluid"] += time.perf_counter() - t0
+            self.pcg_iters.append(stats.get("pcg_iters", 0))
+            if not stats.get("pcg_converged", True):
+                self.pcg_not_converged += 1
+            if self.solid is not None:  # 2. solid sub-steps under the held load
+                t0 = time.perf_counter()
+                self.solid.advance(dt / nsub, nsub)
+                self.fluid.after_solid_advance()
+                self.timers["solid"] += time.perf_counter() - t0
+                self.substeps_total += nsub
+        else:
+            dt, nsub = self._dt_solid_outer()
+            dt = min(dt, remaining) if remaining > 1e-12 else dt
+            t0 = time.perf_counter()
+            self.solid.advance(dt / nsub, nsub)
+            self.timers["solid"] += time.perf_counter() - t0
+            self.substeps_total += nsub
+        self.t += dt
+        self.steps += 1
+        self.last_dt = dt
+        if self.steps % cfg.stability.check_every == 0:
+            self._check_health()
+
+    def _check_health(self):
+        for part in (self.fluid, self.solid):
+            if part is None:
+                continue
+            msg = part.health()
+            if msg:
+                raise UnstableError(f"{msg} at step {self.steps}, t = {self.t:.6g} s")
+
+    # ---- data access (API) ----------------------------------------------------------------------
+    def particles(self):
+        """Numpy snapshot: {"fluid": {...}, "wall": {...}, "solid": {...}} (phases present)."""
+        out = {}
+        if self.fluid is not None:
+            out.update(self.fluid.snapshot())
+        if self.solid is not None:
+            out["solid"] = self.solid.snapshot()
+        if self.fluid is None:
+            wl = wall_layout(self.cfg)
+            if wl.n:
+                out["wall"] = {"x": wl.x}
+        return out
+
+    def probe_arrays(self):
+        return self.probes.arrays()
+
+    # ---- the run loop ---------------------------------------------------------------------------
+    def run(self, until=None, progress=None):
+        """Step until `until` (default time.end). Returns the summary dict (also written to
+        summary.json when an output folder is set)."""
+        cfg = self.cfg
+        end = cfg.time.end if until is None else min(until, cfg.time.end)
+        status, message = "ok", ""
+        wall0 = time.perf_counter()
+        if self.out_dir is not None:
+            self.out_dir.mkdir(parents=True, exist_ok=True)
+            if self.raw is not None:
+                import yaml
+                io.atomic_write_text(self.out_dir / "scene.resolved.yaml",
+                                     yaml.safe_dump(resolved_dict(cfg), sort_keys=False))
+            if self.render_enabled:
+                from .render import RunRenderer
+                self.renderer = RunRenderer(cfg, self.out_dir)
+        if self.steps == 0:
+            self.probes.sample(self.t)
+            self._output(force=True)
+        bar = progress
+        try:
+            while self.t < end - 1e-12:
+                self.step()
+                self.probes.sample(self.t)
+                self._output()
+                if bar is not None:
+                    bar.update(self)
+        except (UnstableError, DomainError) as e:
+            status, message = "unstable", str(e)
+            if isinstance(e, DomainError):
+                message = f"{e} at step {self.steps}, t = {self.t:.6g} s"
+        except KeyboardInterrupt:
+            status, message = "error", "interrupted"
+        finally:
+            if bar is not None:
+                bar.close()
+        self.wall_time = time.perf_counter() - wall0
+        summary = self.summary(status, message)
+        if self.out_dir is not None:
+            self.write_outputs(summary)
+        return summary
+
+    def _output(self, force=False):
+        cfg = self.cfg
+        if self.t + 1e-12 >= self._next_frame_t or force:
+            if self.renderer is not None:
+                t0 = time.perf_counter()
+                self.renderer.frame(self, self._frame_index)
+                self.timers["render"] += time.perf_counter() - t0
+            if self.out_dir is not None and cfg.output.states:
+                io.write_npz(self.out_dir / "states" / f"{self._frame_index:05d}.npz",
+                             _flatten_state(self.particles(), self.t))
+            self._frame_index += 1
+            self._next_frame_t = self._frame_index * cfg.output.every
+        if self.renderer is not None:
+            self.renderer.maybe_snapshot(self)
+
+    def summary(self, status="ok", message=""):
+        from .metrics import compute_metrics
+        metrics = {}
+        if status == "ok":
+            try:
+                metrics = compute_metrics(self.cfg, self.probes.arrays(), self)
+            except Exception as e:  # a metric failure must not lose the run's files
+                metrics = {"error": f"{type(e).__name__}: {e}"}
+        it = np.asarray(self.pcg_iters, float)
+        return {
+            "status": status, "message": message, "scene": self.cfg.name,
+            "wall_time_s": getattr(self, "wall_time", 0.0), "sim_time": self.t, "steps": self.steps,
+            "solid_substeps": self.substeps_total, "particles": self.particle_counts(),
+            "stages": self.stages, "h": self.cfg.h, "dx": self.cfg.dx,
+            "pcg": {"mean_iters": float(it.mean()) if len(it) else 0.0,
+                    "max_iters": int(it.max()) if len(it) else 0,
+                    "not_converged": self.pcg_not_converged},
+            "timers_s": dict(self.timers), "metrics": metrics,
+        }
+
+    def write_outputs(self, summary):
+        cols, rows = self.probes.table()
+        io.write_csv(self.out_dir / "probes.csv", cols, rows)
+        if self.renderer is not None:
+            try:
+                self.renderer.close(self, summary)
+            except Exception as e:
+                summary.setdefault("warnings", []).append(f"rendering: {type(e).__name__}: {e}")
+        io.write_json(self.out_dir / "summary.json", summary)
+
+
+def _flatten_state(parts, t):
+    flat = {"t": np.float64(t)}
+    for phase, d in parts.items():
+        for k, v in d.items():
+            flat[f"{phase}/{k}"] = np.asarray(v)
+    return flat

@@ -1,0 +1,59 @@
+"""The SPH kernel: 2D cubic B-spline with support 2h (METHOD.md section 1, eq. [5]).
+
+    W(q) = a_d (2/3 - q^2 + q^3/2)   0 <= q < 1
+         = a_d (2 - q)^3 / 6          1 <= q < 2
+         = 0                          q >= 2,        q = r / h,  a_d = 15 / (7 pi h^2)
+
+This is the one kernel module of the package: every operator (fluid, solid, shifting, probes)
+calls these functions. ``h`` is passed in, so a kernel compiled for a scene captures its own h.
+"""
+import math
+
+import numpy as np
+import taichi as ti
+
+SUPPORT = 2.0  # kernel support radius in units of h
+
+
+@ti.func
+def w(r, h):
+    """Kernel value W(r, h) for a distance r >= 0."""
+    q = r / h
+    a = 15.0 / (7.0 * math.pi * h * h)
+    res = 0.0
+    if q < 1.0:
+        res = a * (2.0 / 3.0 - q * q + 0.5 * q * q * q)
+    elif q < 2.0:
+        res = a * (2.0 - q) ** 3 / 6.0
+    return res
+
+
+@ti.func
+def dw_dr(r, h):
+    """dW/dr (<= 0)."""
+    q = r / h
+    a = 15.0 / (7.0 * math.pi * h * h)
+    res = 0.0
+    if q < 1.0:
+        res = a * (-2.0 * q + 1.5 * q * q) / h
+    elif q < 2.0:
+        res = -0.5 * a * (2.0 - q) ** 2 / h
+    return res
+
+
+@ti.func
+def grad_w(rab, h):
+    """grad_a W(|r_a - r_b|, h) for rab = r_a - r_b (zero at r = 0)."""
+    r = rab.norm()
+    g = ti.Vector.zero(rab.dtype, 2)
+    if r > 1e-12 * h:
+        g = dw_dr(r, h) / r * rab
+    return g
+
+
+# numpy twins, for geometry set-up and tests (not used in the time loop)
+def w_np(r, h):
+    q = np.asarray(r, dtype=float) / h
+    a = 15.0 / (7.0 * math.pi * h * h)
+    return np.where(q < 1.0, a * (2.0 / 3.0 - q ** 2 + 0.5 * q ** 3),
+                    np.where(q < 2.0, a * np.clip(2.0 - q, 0, None) ** 3 / 6.0, 0.0))
