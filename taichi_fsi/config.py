@@ -342,7 +342,7 @@ class SceneConfig:
     resolution: Resolution = req("particle resolution")
     time: TimeConfig = req("time stepping")
     description: str = opt("", "free text")
-    benchmark: str = opt("none", "which benchmark's metrics and figures the run computes (taichi_fsi/metrics.py)",
+    benchmark: str = opt("none", "which benchmark's metrics and figures the run computes (taichi_fsi/benchmarks/)",
                          choices=("none", "oscillating_plate", "hydrostatic", "dam_break", "dam_break_lobovsky",
                                   "elastic_gate", "elastic_baffle"))
     gravity: Vec2 = opt([0.0, -9.81], "gravitational acceleration", "m/s^2")

@@ -259,7 +259,7 @@ class Simulation:
             self.renderer.maybe_snapshot(self)
 
     def summary(self, status="ok", message=""):
-        from .metrics import compute_metrics
+        from .benchmarks import compute_metrics
         metrics = {}
         if status == "ok":
             try:
