@@ -45,7 +45,7 @@ def dw_dr(r, h):
 def grad_w(rab, h):
     """grad_a W(|r_a - r_b|, h) for rab = r_a - r_b (zero at r = 0)."""
     r = rab.norm()
-    g = ti.Vector.zero(rab.dtype, 2)
+    g = ti.Vector.zero(float, 2)
     if r > 1e-12 * h:
         g = dw_dr(r, h) / r * rab
     return g
@@ -57,3 +57,18 @@ def w_np(r, h):
     a = 15.0 / (7.0 * math.pi * h * h)
     return np.where(q < 1.0, a * (2.0 / 3.0 - q ** 2 + 0.5 * q ** 3),
                     np.where(q < 2.0, a * np.clip(2.0 - q, 0, None) ** 3 / 6.0, 0.0))
+
+
+@ti.func
+def inverse_or_identity(m, det_min):
+    """Inverse of a 2x2 correction moment matrix, or the identity where |det m| < det_min
+    (splashed or sparse particles; METHOD.md section 1).
+
+    With M_a = sum_b V_b grad W_ab (x) (r_b - r_a) (outer product u v^T), the corrected gradient
+    grad W^c_ab = M_a^-1 grad W_ab makes sum_b V_b (f_b - f_a) grad W^c_ab exact for linear f
+    (eqs. [13, 14])."""
+    res = ti.Matrix.identity(float, 2)
+    d = m.determinant()
+    if ti.abs(d) >= det_min:
+        res = ti.Matrix([[m[1, 1], -m[0, 1]], [-m[1, 0], m[0, 0]]], float) / d
+    return res
