@@ -124,6 +124,24 @@ def cmd_render(args):
     return 0
 
 
+def cmd_sweep(args):
+    from .sweep import parse_param, run_sweep
+    try:
+        params = [parse_param(p) for p in args.param]
+        if not params:
+            raise SceneError("sweep: give at least one --param key=v1,v2")
+        rows = run_sweep(args.scene, params, args.overrides, jobs=args.jobs, out=args.out,
+                         scheduler=args.scheduler, arch=args.arch, precision=args.precision,
+                         render=args.render)
+    except SceneError as e:
+        print(f"taichi-fsi: scene error: {e}", file=sys.stderr)
+        return 2
+    bad = [r for r in rows if r["status"] != "ok"]
+    for r in rows:
+        print(f"{r['folder']}: {r['status']} {r['message']}".rstrip(), file=sys.stderr)
+    return 0 if not bad else 3
+
+
 def build_parser():
     ap = argparse.ArgumentParser(prog="taichi-fsi", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -143,6 +161,16 @@ def build_parser():
     p.add_argument("--field", default=None)
     p.add_argument("--fps", type=int, default=None)
     p.set_defaults(fn=cmd_render)
+    p = sub.add_parser("sweep", help="run a parameter grid in parallel (dask.distributed)")
+    _add_scene_args(p)
+    _add_ti_args(p)
+    p.add_argument("--param", action="append", default=[], metavar="KEY=V1,V2,...",
+                   help="a swept key and its values (repeatable: the grid is every combination)")
+    p.add_argument("--jobs", type=int, default=2, help="LocalCluster workers (one thread each)")
+    p.add_argument("--out", help="sweep folder (default renders/sweep_<scene name>/)")
+    p.add_argument("--scheduler", help="address of an existing Dask scheduler, e.g. tcp://HOST:8786")
+    p.add_argument("--render", action="store_true", help="also write frames/video/figures per point")
+    p.set_defaults(fn=cmd_sweep)
     return ap
 
 

@@ -100,7 +100,9 @@ class Simulation:
         if cfg.has_fluid:
             from .fluid import FluidSolver
             self.fluid = FluidSolver(cfg, fluid_layout(cfg), wall_layout(cfg), solid=self.solid)
-        self.probes = ProbeSet(cfg, self)
+        self._probes = ProbeSet(cfg, self)
+        self._started = False
+        self.wall_time = 0.0
         self._next_probe_t = 0.0
         self._frame_index = 0
         self._next_frame_t = 0.0
@@ -197,8 +199,31 @@ class Simulation:
                 out["wall"] = {"x": wl.x}
         return out
 
-    def probe_arrays(self):
-        return self.probes.arrays()
+    def probes(self):
+        """Probe time series so far: dict column -> numpy array ("t" first)."""
+        return self._probes.arrays()
+
+    probe_arrays = probes  # the renderer's name for it
+
+    def render(self, path=None, field="auto", title=None):
+        """Draw the current particles to a PNG (path) and return the path; for notebooks."""
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        from .render import draw_particles
+        path = Path(path or (self.out_dir or Path(".")) / f"{self.cfg.name}_t{self.t:.4f}.png")
+        fig, ax = plt.subplots(figsize=(8, 5), dpi=100)
+        (x0, y0), (x1, y1) = self.cfg.domain.min, self.cfg.domain.max
+        ax.set_xlim(x0, x1)
+        ax.set_ylim(y0, y1)
+        if field == "auto":
+            field = "pressure" if self.fluid is not None else "uy"
+        draw_particles(ax, self.particles(), field, self.cfg.dx)
+        ax.set_title(title or f"{self.cfg.name}  t = {self.t:.4f} s")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(path)
+        plt.close(fig)
+        return path
 
     # ---- the run loop ---------------------------------------------------------------------------
     def run(self, until=None, progress=None):
@@ -208,23 +233,13 @@ class Simulation:
         end = cfg.time.end if until is None else min(until, cfg.time.end)
         status, message = "ok", ""
         wall0 = time.perf_counter()
-        if self.out_dir is not None:
-            self.out_dir.mkdir(parents=True, exist_ok=True)
-            if self.raw is not None:
-                import yaml
-                io.atomic_write_text(self.out_dir / "scene.resolved.yaml",
-                                     yaml.safe_dump(resolved_dict(cfg), sort_keys=False))
-            if self.render_enabled:
-                from .render import RunRenderer
-                self.renderer = RunRenderer(cfg, self.out_dir)
-        if self.steps == 0:
-            self.probes.sample(self.t)
-            self._output(force=True)
+        if not self._started:
+            self._start()
         bar = progress
         try:
             while self.t < end - 1e-12:
                 self.step()
-                self.probes.sample(self.t)
+                self._probes.sample(self.t)
                 self._output()
                 if bar is not None:
                     bar.update(self)
@@ -237,15 +252,32 @@ class Simulation:
         finally:
             if bar is not None:
                 bar.close()
-        self.wall_time = time.perf_counter() - wall0
+        self.wall_time += time.perf_counter() - wall0
+        self.status, self.message = status, message
         summary = self.summary(status, message)
-        if self.out_dir is not None:
+        if self.out_dir is not None and (status != "ok" or self.t >= cfg.time.end - 1e-12):
             self.write_outputs(summary)
         return summary
+
+    def _start(self):
+        cfg = self.cfg
+        self._started = True
+        if self.out_dir is not None:
+            self.out_dir.mkdir(parents=True, exist_ok=True)
+            if self.raw is not None:
+                import yaml
+                io.atomic_write_text(self.out_dir / "scene.resolved.yaml",
+                                     yaml.safe_dump(resolved_dict(cfg), sort_keys=False))
+            if self.render_enabled:
+                from .render import RunRenderer
+                self.renderer = RunRenderer(cfg, self.out_dir)
+        self._probes.sample(self.t)
+        self._output(force=True)
 
     def _output(self, force=False):
         cfg = self.cfg
         if self.t + 1e-12 >= self._next_frame_t or force:
+            self._last_good = (self.t, self.steps, self.particles())
             if self.renderer is not None:
                 t0 = time.perf_counter()
                 self.renderer.frame(self, self._frame_index)
@@ -263,13 +295,13 @@ class Simulation:
         metrics = {}
         if status == "ok":
             try:
-                metrics = compute_metrics(self.cfg, self.probes.arrays(), self)
+                metrics = compute_metrics(self.cfg, self.probes(), self)
             except Exception as e:  # a metric failure must not lose the run's files
                 metrics = {"error": f"{type(e).__name__}: {e}"}
         it = np.asarray(self.pcg_iters, float)
         return {
             "status": status, "message": message, "scene": self.cfg.name,
-            "wall_time_s": getattr(self, "wall_time", 0.0), "sim_time": self.t, "steps": self.steps,
+            "wall_time_s": self.wall_time, "sim_time": self.t, "steps": self.steps,
             "solid_substeps": self.substeps_total, "particles": self.particle_counts(),
             "stages": self.stages, "h": self.cfg.h, "dx": self.cfg.dx,
             "pcg": {"mean_iters": float(it.mean()) if len(it) else 0.0,
@@ -279,8 +311,14 @@ class Simulation:
         }
 
     def write_outputs(self, summary):
-        cols, rows = self.probes.table()
+        cols, rows = self._probes.table()
         io.write_csv(self.out_dir / "probes.csv", cols, rows)
+        if summary["status"] != "ok" and getattr(self, "_last_good", None) is not None:
+            t, steps, parts = self._last_good
+            state = _flatten_state(parts, t)
+            state["step"] = np.int64(steps)
+            io.write_npz(self.out_dir / "last_good_state.npz", state)
+            summary["last_good_state"] = {"file": "last_good_state.npz", "t": t, "step": steps}
         if self.renderer is not None:
             try:
                 self.renderer.close(self, summary)
