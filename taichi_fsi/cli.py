@@ -142,6 +142,14 @@ def cmd_sweep(args):
     return 0 if not bad else 3
 
 
+def cmd_bench(args):
+    from .bench import run_bench
+    rows = run_bench(out=args.out, scenes=args.scene or None, quick=args.quick,
+                     log=lambda m: print(m, file=sys.stderr))
+    print(f"bench: {len(rows)} runs -> {args.out}/results.csv", file=sys.stderr)
+    return 0 if all(r.get("status") == "ok" for r in rows) else 3
+
+
 def build_parser():
     ap = argparse.ArgumentParser(prog="taichi-fsi", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -171,6 +179,11 @@ def build_parser():
     p.add_argument("--scheduler", help="address of an existing Dask scheduler, e.g. tcp://HOST:8786")
     p.add_argument("--render", action="store_true", help="also write frames/video/figures per point")
     p.set_defaults(fn=cmd_sweep)
+    p = sub.add_parser("bench", help="run time against error over resolution ladders (results.csv, pareto_*.png)")
+    p.add_argument("--out", default="renders/bench")
+    p.add_argument("--scene", action="append", help="only this benchmark scene (repeatable)")
+    p.add_argument("--quick", action="store_true", help="a subset that runs in a few minutes")
+    p.set_defaults(fn=cmd_bench)
     return ap
 
 

@@ -145,6 +145,7 @@ class Simulation:
     def step(self):
         """Advance one outer step. Raises UnstableError / DomainError on failure."""
         cfg = self.cfg
+        t_step = time.perf_counter()
         remaining = cfg.time.end - self.t
         if self.fluid is not None:
             dt = cfg.time.dt if cfg.time.dt is not None else self.fluid.max_dt()
@@ -172,6 +173,8 @@ class Simulation:
             self.timers["solid"] += time.perf_counter() - t0
             self.substeps_total += nsub
         self.t += dt
+        if self.steps == 0:  # includes the JIT compilation of the step's kernels
+            self.timers["first_step"] = time.perf_counter() - t_step
         self.steps += 1
         self.last_dt = dt
         if self.steps % cfg.stability.check_every == 0:

@@ -1,0 +1,165 @@
+"""``taichi-fsi bench``: run time against error over resolution ladders and option sets.
+
+Each point runs as its own process (``python -m taichi_fsi run ... --quiet``), so every point gets a
+fresh ``ti.init`` with its own precision and its timing is not disturbed by earlier points. The
+point's summary.json gives wall time, per-stage timers, steps, sub-steps, PCG iterations and the
+benchmark's error metrics; they are collected into ``results.csv`` and ``pareto_<scene>.png``
+(wall time against the scene's main error, one curve per option set).
+
+The first outer step includes Taichi's JIT compilation; ``compile_s`` reports it and
+``wall_warm_s`` is the wall time without it (the offline kernel cache makes later runs cheaper).
+Comparisons are per particle and simulated second: ``us_per_particle_sim_s`` =
+wall_warm_s / (particles x sim_time) in microseconds.
+"""
+import csv
+import io
+import json
+import os
+import subprocess
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Dict, List, Tuple
+
+SCENES = Path(__file__).resolve().parents[1] / "scenes"
+
+
+@dataclass
+class Case:
+    scene: str  # file stem in scenes/
+    main_error: str  # metric on the Pareto plot's x axis
+    dxs: Tuple[float, ...]
+    end: float
+    options: Dict[str, List[str]] = field(default_factory=lambda: {"default": []})
+    precision: Dict[str, str] = field(default_factory=dict)  # option set -> precision
+    quick_dxs: Tuple[float, ...] = ()
+    quick_end: float = None
+
+
+CASES = {
+    "oscillating_plate": Case("oscillating_plate", "period_error", (0.004, 0.002, 0.001), 1.0,
+                              options={"default": [], "f32": []}, precision={"f32": "f32"},
+                              quick_dxs=(0.004, 0.002), quick_end=0.6),
+    "dam_break": Case("dam_break", "front_rms_error", (0.0146, 0.0073, 0.00487), 0.4,
+                      options={"paper_shift": ["shifting.scheme=paper"], "no_shift": ["shifting.scheme=none"]},
+                      quick_dxs=(0.0146, 0.0073), quick_end=0.3),
+    "hydrostatic": Case("hydrostatic", "p_bottom_error", (0.02, 0.01), 1.0, quick_dxs=(0.02,), quick_end=0.5),
+}
+
+COLUMNS = ["scene", "option_set", "precision", "dx", "particles", "fluid", "wall", "solid", "sim_time", "steps",
+           "solid_substeps", "status", "wall_s", "compile_s", "wall_warm_s", "neighbors_s", "pcg_s", "solid_s",
+           "render_s", "render_share", "particle_steps_per_s", "us_per_particle_sim_s", "pcg_mean_iters",
+           "pcg_max_iters"]
+
+
+def run_case_point(case: Case, opt: str, dx: float, end: float, out: Path, extra=()):
+    folder = out / "runs" / f"{case.scene}__{opt}__dx{dx:g}"
+    cmd = [sys.executable, "-m", "taichi_fsi", "run", str(SCENES / f"{case.scene}.yaml"), "--quiet",
+           "--out", str(folder), "--set", f"resolution.dx={dx}", "--end-time", str(end)]
+    for o in case.options[opt] + list(extra):
+        cmd += ["--set", o]
+    prec = case.precision.get(opt, "f64")
+    cmd += ["--precision", prec]
+    env = dict(os.environ, MPLBACKEND="Agg")
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
+    summ_path = folder / "summary.json"
+    if not summ_path.exists():
+        return {"scene": case.scene, "option_set": opt, "precision": prec, "dx": dx, "status": "error",
+                "message": proc.stderr.strip().splitlines()[-1] if proc.stderr.strip() else "no summary"}
+    s = json.loads(summ_path.read_text())
+    return row_from_summary(case, opt, prec, dx, s)
+
+
+def row_from_summary(case, opt, prec, dx, s):
+    p = s.get("particles", {})
+    tm = s.get("timers_s", {})
+    n_moving = p.get("fluid", 0) + p.get("solid", 0)
+    wall = s.get("wall_time_s", 0.0)
+    comp = tm.get("first_step", 0.0)
+    warm = max(wall - comp, 1e-9)
+    psteps = p.get("fluid", 0) * s.get("steps", 0) + p.get("solid", 0) * s.get("solid_substeps", 0)
+    sim_t = s.get("sim_time", 0.0)
+    row = {"scene": case.scene, "option_set": opt, "precision": prec, "dx": dx,
+           "particles": sum(p.values()), "fluid": p.get("fluid", 0), "wall": p.get("wall", 0),
+           "solid": p.get("solid", 0), "sim_time": sim_t, "steps": s.get("steps"),
+           "solid_substeps": s.get("solid_substeps"), "status": s.get("status"), "wall_s": wall,
+           "compile_s": comp, "wall_warm_s": warm, "neighbors_s": tm.get("neighbors", 0.0),
+           "pcg_s": tm.get("pcg", 0.0), "solid_s": tm.get("solid", 0.0), "render_s": tm.get("render", 0.0),
+           "render_share": tm.get("render", 0.0) / wall if wall else 0.0,
+           "particle_steps_per_s": psteps / warm,
+           "us_per_particle_sim_s": 1e6 * warm / max(n_moving * sim_t, 1e-12),
+           "pcg_mean_iters": s.get("pcg", {}).get("mean_iters", 0), "pcg_max_iters": s.get("pcg", {}).get("max_iters", 0)}
+    for k, v in s.get("metrics", {}).items():
+        if isinstance(v, (int, float)):
+            row[k] = v
+    return row
+
+
+def run_bench(out=None, scenes=None, quick=False, log=print):
+    out = Path(out or "renders/bench")
+    out.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for name in scenes or list(CASES):
+        if name not in CASES:
+            raise ValueError(f"bench: unknown scene {name!r} (known: {', '.join(CASES)})")
+        if not (SCENES / f"{name}.yaml").exists():
+            log(f"bench: skipping {name}: scenes/{name}.yaml not present")
+            continue
+        case = CASES[name]
+        dxs = case.quick_dxs if quick and case.quick_dxs else case.dxs
+        end = case.quick_end if quick and case.quick_end else case.end
+        opts = list(case.options)[:1] if quick and name != "oscillating_plate" else list(case.options)
+        for opt in opts:
+            for dx in dxs:
+                log(f"bench: {name} [{opt}] dx = {dx:g} ...")
+                r = run_case_point(case, opt, dx, end, out)
+                log(f"  {r.get('status')}: wall {r.get('wall_s', 0):.1f} s, {case.main_error} = "
+                    f"{r.get(case.main_error, 'n/a')}")
+                rows.append(r)
+                write_results(out, rows)
+    for name in {r["scene"] for r in rows}:
+        pareto_plot(out, name, [r for r in rows if r["scene"] == name], CASES[name].main_error)
+    return rows
+
+
+def write_results(out, rows):
+    from .output import atomic_write_text
+    metric_cols = []
+    for r in rows:
+        for k in r:
+            if k not in COLUMNS and k not in metric_cols and k != "message":
+                metric_cols.append(k)
+    cols = COLUMNS + metric_cols + ["message"]
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=cols, extrasaction="ignore")
+    w.writeheader()
+    for r in rows:
+        w.writerow(r)
+    atomic_write_text(Path(out) / "results.csv", buf.getvalue())
+
+
+def pareto_plot(out, scene, rows, metric):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(6, 4.2), dpi=110)
+    for opt in sorted({r["option_set"] for r in rows}):
+        pts = sorted([(r["wall_warm_s"], abs(r[metric]), r["dx"]) for r in rows
+                      if r["option_set"] == opt and r.get("status") == "ok" and metric in r])
+        if not pts:
+            continue
+        ax.plot([p[0] for p in pts], [100 * p[1] for p in pts], "o-", label=opt)
+        for wt, e, dx in pts:
+            ax.annotate(f"dx={dx * 1000:g} mm", (wt, 100 * e), fontsize=7, xytext=(3, 3), textcoords="offset points")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("wall time [s] (2-core CPU, compile excluded)")
+    ax.set_ylabel(f"{metric} [%]")
+    ax.set_title(f"{scene}: run time against error")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend()
+    fig.tight_layout()
+    path = Path(out) / f"pareto_{scene}.png"
+    fig.savefig(path)
+    plt.close(fig)
+    return path
