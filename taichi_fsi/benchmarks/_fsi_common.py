@@ -1,0 +1,64 @@
+"""Shared pieces of the FSI benchmarks (gate, baffle): reference curves and RMS against them."""
+import numpy as np
+
+from ..reference import listing, load
+
+
+def curves(folder, component):
+    """{label: (t, value)} of the reference files in a folder for one displacement component
+    ('x' or 'y'); a file with two value columns gives two curves."""
+    out = {}
+    for name in listing(folder):
+        if f"_{component}_displacement" not in name:
+            continue
+        d = load(f"{folder}/{name}")
+        t = d[d.names[0]]
+        o = np.argsort(t, kind="stable")
+        stem = name.replace(f"_{component}_displacement.csv", "")
+        vals = d.names[1:]
+        for v in vals:
+            label = stem if len(vals) == 1 else v.replace(f"{component}_displacement_", "").replace("_m", "")
+            out[label] = (t[o], d[v][o])
+    return out
+
+
+def rms_against(t, u, t_ref, u_ref, t_range):
+    """RMS of u(t) (interpolated) minus u_ref at the reference times inside t_range and inside
+    the span of t. Returns (rms, number of points)."""
+    t, u = np.asarray(t, float), np.asarray(u, float)
+    m = (t_ref >= t_range[0]) & (t_ref <= t_range[1]) & (t_ref >= t.min()) & (t_ref <= t.max())
+    if not np.any(m):
+        return float("nan"), 0
+    d = np.interp(t_ref[m], t, u) - u_ref[m]
+    return float(np.sqrt(np.mean(d ** 2))), int(m.sum())
+
+
+def peak(t, u):
+    i = int(np.argmax(u))
+    return float(u[i]), float(t[i])
+
+
+def time_series_figure(path, t, series, refs, ylabel, title, t_max=None):
+    """Simulation curve(s) over reference curves (experiment dots, numerical lines)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=120)
+    for label, (tr, ur) in refs.items():
+        if "experiment" in label:
+            ax.plot(tr, 1000 * ur, "ks", ms=5, label=label.replace("_", " "))
+        else:
+            ax.plot(tr, 1000 * ur, "--", lw=1.2, label=label.replace("_", " "))
+    for label, u in series.items():
+        ax.plot(t, 1000 * np.asarray(u), "r-", lw=2, label=label)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel(ylabel)
+    if t_max:
+        ax.set_xlim(0, t_max)
+    ax.set_title(title, fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
