@@ -1,0 +1,169 @@
+"""Off-screen rendering: raster colours at known particle positions, the MP4 frame count and size,
+named snapshots, and `render_run_dir` remaking frames from saved states. Synthetic particle
+snapshots only (no physics), so these stay fast."""
+import numpy as np
+import pytest
+
+from taichi_fsi import output as io
+from taichi_fsi import render
+from taichi_fsi.config import build_scene, load_scene, resolved_dict
+from taichi_fsi.geometry import solid_layout
+
+
+def _plate(scene_path, **over):
+    ov = {"output.image_width": 401, "benchmark": "none", **over}  # odd on purpose: frames must come out even
+    cfg, _ = load_scene(scene_path("oscillating_plate"), ov)
+    return cfg
+
+
+def _plate_parts(cfg, t):
+    lay = solid_layout(cfg)
+    X = lay.x
+    xi = np.clip(X[:, 0], 0, None) / 0.2
+    u = np.zeros_like(X)
+    u[:, 1] = 0.03 * np.sin(2 * np.pi * t) * xi ** 2
+    sig = np.zeros((len(X), 2, 2))
+    sig[:, 0, 0] = -2e5 * np.sin(2 * np.pi * t) * X[:, 1] / 0.01 * (1 - xi)
+    return {"solid": {"x": X + u, "X0": X, "u": u, "v": np.zeros_like(X), "sigma": sig,
+                      "block": lay.block, "clamped": lay.extra["clamped"]}}
+
+
+class FakeSim:
+    def __init__(self, cfg):
+        self.cfg, self.t, self.steps, self.timers = cfg, 0.0, 0, {"render": 0.0}
+
+    def particles(self):
+        return _plate_parts(self.cfg, self.t)
+
+    def probe_arrays(self):
+        return {}
+
+
+def test_raster_colours_particles_and_background():
+    W, H = 64, 48
+    r = render.Rasteriser(W, H, 3)
+    scale = 10.0  # px per metre, extent x in [0, 6.4], y in [0, 4.8]
+    x = np.array([[1.0, 1.0], [3.0, 2.4], [5.0, 4.0]])
+    spans = r.upload([(x[:1], None), (x[1:], np.array([0.0, 1.0]))])
+    r.set_cmap("viridis")
+    r.clear(*render.BACKGROUND)
+    r.splat(*spans[0], 0, *render.WALL_GREY, 0.0, 1.0, 0.0, 4.8, scale, 5.0)
+    r.splat(*spans[1], 1, 0, 0, 0, 0.0, 1.0, 0.0, 4.8, scale, 5.0)
+    img = r.img.to_numpy()
+    assert img.shape == (H, W, 3) and img.dtype == np.uint8
+    lut = render._lut("viridis").astype(np.uint8)  # the kernel truncates the +0.5-rounded table
+    px = lambda p: (int((4.8 - p[1]) * scale), int(p[0] * scale))  # (row, col), row 0 at the top
+    assert tuple(img[px(x[0])]) == render.WALL_GREY
+    assert tuple(img[px(x[1])]) == tuple(lut[0])  # value 0 -> low end of the colormap
+    assert tuple(img[px(x[2])]) == tuple(lut[255])
+    # a disc of radius 5 px: 4 px away is coloured, 7 px away is background
+    j, i = px(x[1])
+    assert tuple(img[j, i + 4]) == tuple(lut[0])
+    assert tuple(img[j, i + 7]) == render.BACKGROUND
+    painted = (img != 255).any(axis=2)
+    assert 3 * 60 < painted.sum() < 3 * 100  # ~ pi 5^2 = 79 px per particle, no stray pixels
+
+
+def test_frame_png_has_particles_where_they_are(tmp_path, scene_path):
+    import imageio.v2 as imageio
+    cfg = _plate(scene_path)
+    rr = render.RunRenderer(cfg, tmp_path, colour_range=(-0.03, 0.03))
+    sim = FakeSim(cfg)
+    sim.t = 0.25  # tip up: uy = 0.03 at x = 0.2
+    rr.frame(sim, 0)
+    rr.finish()
+    img = imageio.imread(tmp_path / "frames" / "00000.png")[:, :, :3]
+    c = rr.composer
+    assert img.shape == (c.H, c.W, 3) and c.W % 2 == 0 and c.H % 2 == 0
+    r0 = c.H - c.bottom - c.hr
+
+    def at(x, y):
+        return img[r0 + int((c.extent[3] - y) * c.scale), c.LEFT + int((x - c.extent[0]) * c.scale)]
+    parts = sim.particles()["solid"]
+    k = int(np.argmax(parts["u"][:, 1]))  # the tip particle, red end of coolwarm
+    tip = at(*parts["x"][k])
+    assert tip[0] > 150 and tip[2] < 80, tip
+    assert tuple(at(-0.004, 0.0)) == render.CLAMP_GREY  # clamp
+    assert tuple(at(0.1, -0.1)) == render.BACKGROUND  # empty domain
+    assert tuple(at(0.25, 0.1)) == render.BACKGROUND
+
+
+def test_video_frame_count_size_and_snapshots(tmp_path, scene_path):
+    import imageio.v2 as imageio
+    cfg = _plate(scene_path, **{"output.snapshots": [0.05, 0.1], "output.fps": 10})
+    rr = render.RunRenderer(cfg, tmp_path)
+    sim = FakeSim(cfg)
+    n = 7
+    for i in range(n):
+        sim.t, sim.steps = 0.02 * i, i
+        rr.frame(sim, i)
+        rr.maybe_snapshot(sim)
+    summary = {"wall_time_s": 1.0}
+    rr.close(sim, summary)
+    assert summary["render"]["frames"] == n
+    assert sorted(p.name for p in (tmp_path / "snapshots").iterdir()) == ["t_0.05.png", "t_0.1.png"]
+    assert len(list((tmp_path / "frames").glob("*.png"))) == n
+    reader = imageio.get_reader(tmp_path / "video.mp4")
+    frames = [f for f in reader]
+    meta = reader.get_meta_data()
+    reader.close()
+    assert len(frames) == n
+    assert frames[0].shape == (rr.composer.H, rr.composer.W, 3)
+    assert meta["fps"] == 10
+    assert not list(tmp_path.glob(".video*"))  # the temporary name is gone
+    assert sim.timers["render"] > 0  # snapshots and closing the video count as rendering
+
+
+def test_colour_range_ratchet_and_physical_scale():
+    cr = render.ColourRange("sigma_xx")
+    assert cr.limits() == (-1.0, 1.0) and not cr.update(np.zeros(5))
+    assert cr.update(np.array([3.0e4, -7.9e4]))
+    assert cr.limits() == (-1.0e5, 1.0e5)
+    assert not cr.update(np.array([9.9e4]))  # inside: no change, no flicker
+    assert cr.update(np.array([1.2e5])) and cr.limits() == (-2.0e5, 2.0e5) and cr.changes == 2
+    raw = {"name": "tank", "domain": {"min": [-0.1, -0.1], "max": [1.1, 1.1]}, "resolution": {"dx": 0.02},
+           "time": {"end": 0.1}, "fluids": {"water": {"shape": {"box": {"min": [0, 0], "max": [1.0, 0.5]}}}}}
+    cfg = build_scene(raw)
+    lo, hi = render.physical_range(cfg, "pressure")
+    assert lo == 0.0 and hi == pytest.approx(1000 * 9.81 * 0.5)
+    assert render.physical_range(cfg, "velocity")[1] == pytest.approx(np.sqrt(2 * 9.81 * 0.5))
+    assert render.resolve_field(cfg) == "pressure"
+
+
+def test_render_run_dir_remakes_frames_from_states(tmp_path, scene_path):
+    import imageio.v2 as imageio
+    import yaml
+    cfg = _plate(scene_path, **{"output.states": True})
+    io.atomic_write_text(tmp_path / "scene.resolved.yaml", yaml.safe_dump(resolved_dict(cfg), sort_keys=False))
+    n = 5
+    for i in range(n):
+        flat = {"t": np.float64(0.05 * i)}
+        for ph, d in _plate_parts(cfg, 0.05 * i).items():
+            flat.update({f"{ph}/{k}": v for k, v in d.items()})
+        io.write_npz(tmp_path / "states" / f"{i:05d}.npz", flat)
+    (tmp_path / "frames").mkdir()
+    (tmp_path / "frames" / "00099.png").write_bytes(b"stale")
+    info = render.render_run_dir(tmp_path, field="sigma_xx", fps=5)
+    assert info["frames"] == n and info["field"] == "sigma_xx" and info["range_kind"] == "fixed"
+    # one range for the whole run: the round number above the largest |sigma_xx| over all states
+    m = max(np.abs(_plate_parts(cfg, 0.05 * i)["solid"]["sigma"][:, 0, 0]).max() for i in range(n))
+    assert info["range"] == [-render.nice_ceil(m), render.nice_ceil(m)] and render.nice_ceil(m) >= m
+    assert sorted(p.stem for p in (tmp_path / "frames").glob("*.png")) == [f"{i:05d}" for i in range(n)]
+    reader = imageio.get_reader(tmp_path / "video.mp4")
+    assert sum(1 for _ in reader) == n
+    reader.close()
+    a = imageio.imread(tmp_path / "frames" / "00000.png")
+    b = imageio.imread(tmp_path / "frames" / "00001.png")
+    assert a.shape == b.shape and (a != b).any()  # the frames follow the states
+
+
+def test_snapshot_sheet_and_draw_particles(tmp_path, scene_path):
+    import imageio.v2 as imageio
+    cfg = _plate(scene_path)
+    snaps = [(_plate_parts(cfg, t), t) for t in (0.0, 0.1, 0.2, 0.25)]
+    p = render.snapshot_sheet(tmp_path / "sheet.png", snaps, "uy", cfg.dx, ncols=2)
+    img = imageio.imread(p)
+    assert img.ndim == 3 and img.shape[0] > 100 and img.shape[1] > 100
+    cls = {"fluid": {"x": np.array([[0.0, 0.0], [0.1, 0.0]]), "cls": np.array([0, 3])}}
+    p = render.snapshot_sheet(tmp_path / "cls.png", [cls], "particle_class", 0.02)
+    assert p.exists()
