@@ -150,6 +150,16 @@ def cmd_bench(args):
     return 0 if all(r.get("status") == "ok" for r in rows) else 3
 
 
+def cmd_playground(args):
+    cfg, raw = _load(args)
+    import taichi_fsi
+    taichi_fsi.init(args.arch, args.precision)
+    from .playground import run_playground
+    run_playground(args.scene, args.overrides, frames=args.frames, screenshot=args.screenshot,
+                   steps_per_frame=args.steps_per_frame)
+    return 0
+
+
 def build_parser():
     ap = argparse.ArgumentParser(prog="taichi-fsi", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -184,6 +194,13 @@ def build_parser():
     p.add_argument("--scene", action="append", help="only this benchmark scene (repeatable)")
     p.add_argument("--quick", action="store_true", help="a subset that runs in a few minutes")
     p.set_defaults(fn=cmd_bench)
+    p = sub.add_parser("playground", help="interactive window: sliders, restart, pause (needs a display)")
+    _add_scene_args(p)
+    _add_ti_args(p)
+    p.add_argument("--frames", type=int, default=None, help="stop after N frames (tests)")
+    p.add_argument("--screenshot", default=None, help="save the last frame to this PNG")
+    p.add_argument("--steps-per-frame", type=int, default=2)
+    p.set_defaults(fn=cmd_playground)
     return ap
 
 
