@@ -11,8 +11,8 @@ from pathlib import Path
 from .config import SceneError, load_scene
 
 
-def _add_scene_args(p):
-    p.add_argument("scene", help="scene YAML file")
+def _add_scene_args(p, optional=False):
+    p.add_argument("scene", nargs="?" if optional else None, help="scene YAML file")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scene key, value parsed as YAML (repeatable)")
 
@@ -67,6 +67,11 @@ def _load(args):
 
 
 def cmd_run(args):
+    if args.resume:
+        return _resume(args)
+    if not args.scene:
+        print("taichi-fsi: run needs a SCENE (or --resume RUN_DIR)", file=sys.stderr)
+        return 2
     cfg, raw = _load(args)
     if args.end_time is not None:
         from .config import apply_overrides, build_scene
@@ -82,7 +87,25 @@ def cmd_run(args):
     out = Path(args.out) if args.out else Path("renders") / cfg.name
     sim = Simulation(cfg, raw, out_dir=out, render=not args.no_render, quiet=args.quiet)
     bar = Progress(sim, args.quiet)
-    summary = sim.run(progress=bar)
+    summary = sim.run(progress=bar, checkpoint_every=args.checkpoint_every)
+    return _report(args, cfg, out, summary)
+
+
+def _resume(args):
+    import taichi_fsi
+    taichi_fsi.init(args.arch, args.precision)
+    from .simulation import Simulation
+    try:
+        sim = Simulation.resume(args.resume, render=not args.no_render, quiet=args.quiet)
+    except (FileNotFoundError, SceneError) as e:
+        print(f"taichi-fsi: cannot resume: {e}", file=sys.stderr)
+        return 2
+    bar = Progress(sim, args.quiet)
+    summary = sim.run(progress=bar, checkpoint_every=args.checkpoint_every)
+    return _report(args, sim.cfg, Path(args.resume), summary)
+
+
+def _report(args, cfg, out, summary):
     if not args.quiet:
         print(f"{summary['status']}: {cfg.name} t = {summary['sim_time']:.4g} s in {summary['steps']} steps, "
               f"{summary['wall_time_s']:.1f} s wall -> {out}", file=sys.stderr)
@@ -164,7 +187,11 @@ def build_parser():
     ap = argparse.ArgumentParser(prog="taichi-fsi", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
     p = sub.add_parser("run", help="simulate a scene")
-    _add_scene_args(p)
+    _add_scene_args(p, optional=True)
+    p.add_argument("--checkpoint-every", type=float, default=None, metavar="T",
+                   help="refresh RUN_DIR/checkpoint.npz every T simulated seconds")
+    p.add_argument("--resume", default=None, metavar="RUN_DIR",
+                   help="continue the run in RUN_DIR from its checkpoint (no SCENE needed)")
     _add_ti_args(p)
     p.add_argument("--out", help="output folder (default renders/<scene name>/)")
     p.add_argument("--end-time", type=float, default=None, help="override time.end")

@@ -109,6 +109,22 @@ class Simulation:
         self.renderer = None
 
     @classmethod
+    def resume(cls, run_dir, **kwargs):
+        """Continue a run from RUN_DIR/checkpoint.npz (scene from RUN_DIR/scene.resolved.yaml); the
+        result is that of an unbroken run."""
+        from .config import build_scene, load_raw
+        run_dir = Path(run_dir)
+        if not (run_dir / CHECKPOINT).exists():
+            raise FileNotFoundError(f"{run_dir / CHECKPOINT}: no checkpoint (run with --checkpoint-every)")
+        raw = load_raw(run_dir / "scene.resolved.yaml")
+        sim = cls(build_scene(raw), raw, out_dir=run_dir, **kwargs)
+        load_checkpoint(sim, run_dir / CHECKPOINT)
+        if sim.render_enabled:
+            from .render import RunRenderer
+            sim.renderer = RunRenderer(sim.cfg, run_dir)
+        return sim
+
+    @classmethod
     def from_scene(cls, path, overrides=None, **kwargs):
         """Load a scene file, apply overrides ({"a.b": value} or ["a.b=value"]) and build it.
 
@@ -229,9 +245,10 @@ class Simulation:
         return path
 
     # ---- the run loop ---------------------------------------------------------------------------
-    def run(self, until=None, progress=None):
+    def run(self, until=None, progress=None, checkpoint_every=None):
         """Step until `until` (default time.end). Returns the summary dict (also written to
-        summary.json when an output folder is set)."""
+        summary.json when an output folder is set). With `checkpoint_every` (simulated seconds)
+        the run folder's checkpoint.npz is refreshed at that interval (see `resume`)."""
         cfg = self.cfg
         end = cfg.time.end if until is None else min(until, cfg.time.end)
         status, message = "ok", ""
@@ -239,11 +256,16 @@ class Simulation:
         if not self._started:
             self._start()
         bar = progress
+        every = checkpoint_every
+        next_ckpt = (np.floor(self.t / every + 1e-9) + 1) * every if every else None
         try:
             while self.t < end - 1e-12:
                 self.step()
                 self._probes.sample(self.t)
                 self._output()
+                if next_ckpt is not None and self.t + 1e-12 >= next_ckpt and self.out_dir is not None:
+                    save_checkpoint(self, self.out_dir / CHECKPOINT)
+                    next_ckpt = (np.floor(self.t / every + 1e-9) + 1) * every
                 if bar is not None:
                     bar.update(self)
         except (UnstableError, DomainError) as e:
@@ -328,6 +350,53 @@ class Simulation:
             except Exception as e:
                 summary.setdefault("warnings", []).append(f"rendering: {type(e).__name__}: {e}")
         io.write_json(self.out_dir / "summary.json", summary)
+
+
+CHECKPOINT = "checkpoint.npz"
+
+
+def _solvers(sim):
+    return [(name, part) for name, part in (("fluid", sim.fluid), ("solid", sim.solid)) if part is not None]
+
+
+def save_checkpoint(sim, path):
+    """Everything needed to continue the run as if unbroken: each solver's integrated state
+    (``state_fields()``: Taichi fields, saved whole, in their current particle order, plus
+    ``state_scalars()``), and the stepper's counters, probe rows and output schedule."""
+    st = {"t": np.float64(sim.t), "steps": np.int64(sim.steps), "substeps": np.int64(sim.substeps_total),
+          "frame_index": np.int64(sim._frame_index), "next_frame_t": np.float64(sim._next_frame_t),
+          "probe_rows": np.asarray(sim._probes.rows, float).reshape(-1, len(sim._probes.columns)),
+          "probe_next_t": np.float64(sim._probes._next_t),
+          "pcg_iters": np.asarray(sim.pcg_iters, np.int64), "pcg_not_converged": np.int64(sim.pcg_not_converged),
+          "wall_time": np.float64(sim.wall_time)}
+    for name, part in _solvers(sim):
+        for k, f in part.state_fields().items():
+            st[f"{name}/{k}"] = f.to_numpy()
+        for k, v in getattr(part, "state_scalars", lambda: {})().items():
+            st[f"{name}/scalar/{k}"] = np.asarray(v)
+    io.write_npz(path, st)
+
+
+def load_checkpoint(sim, path):
+    d = np.load(path)
+    sim.t = float(d["t"])
+    sim.steps = int(d["steps"])
+    sim.substeps_total = int(d["substeps"])
+    sim._frame_index = int(d["frame_index"])
+    sim._next_frame_t = float(d["next_frame_t"])
+    sim._probes.rows = [list(r) for r in d["probe_rows"]]
+    sim._probes._next_t = float(d["probe_next_t"])
+    sim.pcg_iters = list(d["pcg_iters"])
+    sim.pcg_not_converged = int(d["pcg_not_converged"])
+    sim.wall_time = float(d["wall_time"])
+    for name, part in _solvers(sim):
+        for k, f in part.state_fields().items():
+            f.from_numpy(d[f"{name}/{k}"])
+        sc = {k.split("/", 2)[2]: d[k][()] for k in d.files if k.startswith(f"{name}/scalar/")}
+        if sc:
+            part.load_state_scalars(sc)
+    sim._started = True
+    sim._resumed = True
 
 
 def _flatten_state(parts, t):
