@@ -52,21 +52,34 @@ COLUMNS = ["scene", "option_set", "precision", "dx", "particles", "fluid", "wall
            "pcg_max_iters"]
 
 
+def run_scene_process(scene: str, overrides, folder: Path, end=None, precision="f64", render=True, timeout=None):
+    """Run `taichi-fsi run` in a fresh process; returns (summary dict or None, last stderr line)."""
+    cmd = [sys.executable, "-m", "taichi_fsi", "run", str(SCENES / f"{scene}.yaml"), "--quiet", "--out", str(folder),
+           "--precision", precision]
+    if end is not None:
+        cmd += ["--end-time", str(end)]
+    if not render:
+        cmd.append("--no-render")
+    for o in overrides:
+        cmd += ["--set", o]
+    env = dict(os.environ, MPLBACKEND="Agg")
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=timeout)
+        err = proc.stderr.strip().splitlines()[-1] if proc.stderr.strip() else ""
+    except subprocess.TimeoutExpired:
+        err = f"timed out after {timeout} s"
+    summ_path = folder / "summary.json"
+    return (json.loads(summ_path.read_text()) if summ_path.exists() else None), err
+
+
 def run_case_point(case: Case, opt: str, dx: float, end: float, out: Path, extra=()):
     folder = out / "runs" / f"{case.scene}__{opt}__dx{dx:g}"
-    cmd = [sys.executable, "-m", "taichi_fsi", "run", str(SCENES / f"{case.scene}.yaml"), "--quiet",
-           "--out", str(folder), "--set", f"resolution.dx={dx}", "--end-time", str(end)]
-    for o in case.options[opt] + list(extra):
-        cmd += ["--set", o]
     prec = case.precision.get(opt, "f64")
-    cmd += ["--precision", prec]
-    env = dict(os.environ, MPLBACKEND="Agg")
-    proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
-    summ_path = folder / "summary.json"
-    if not summ_path.exists():
+    s, err = run_scene_process(case.scene, [f"resolution.dx={dx}"] + case.options[opt] + list(extra), folder,
+                               end=end, precision=prec)
+    if s is None:
         return {"scene": case.scene, "option_set": opt, "precision": prec, "dx": dx, "status": "error",
-                "message": proc.stderr.strip().splitlines()[-1] if proc.stderr.strip() else "no summary"}
-    s = json.loads(summ_path.read_text())
+                "message": err or "no summary"}
     return row_from_summary(case, opt, prec, dx, s)
 
 

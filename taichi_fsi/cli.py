@@ -183,6 +183,13 @@ def cmd_playground(args):
     return 0
 
 
+def cmd_stress(args):
+    from .stress import run_stress
+    rows = run_stress(out=args.out, only=args.case, quick=args.quick, log=lambda m: print(m, file=sys.stderr))
+    print(f"stress: {len(rows)} cases -> {args.out}/stress.md", file=sys.stderr)
+    return 0
+
+
 def build_parser():
     ap = argparse.ArgumentParser(prog="taichi-fsi", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -228,6 +235,11 @@ def build_parser():
     p.add_argument("--screenshot", default=None, help="save the last frame to this PNG")
     p.add_argument("--steps-per-frame", type=int, default=2)
     p.set_defaults(fn=cmd_playground)
+    p = sub.add_parser("stress", help="stress runs (long, stiff, unshifted) and a table of what held")
+    p.add_argument("--out", default="renders/stress")
+    p.add_argument("--case", action="append", help="only cases whose name contains this (repeatable)")
+    p.add_argument("--quick", action="store_true", help="cap every case at 0.1 s simulated")
+    p.set_defaults(fn=cmd_stress)
     return ap
 
 

@@ -1,0 +1,55 @@
+"""``taichi-fsi stress``: long and hard runs, and a table of what held and what did not.
+
+Not part of CI's fast path. Each case runs as its own process (bench.run_scene_process); the
+table (``renders/stress/stress.md`` and ``stress.csv``) gives status, the stop message, the
+simulated time reached and the wall time.
+"""
+import csv
+import io
+from pathlib import Path
+
+from .bench import run_scene_process
+from .output import atomic_write_text
+
+CASES = [
+    ("hydrostatic_20s", "hydrostatic", [], 20.0),
+    ("dam_break_shift_none", "dam_break", ["shifting.scheme=none"], 1.0),
+    ("dam_break_shift_paper", "dam_break", ["shifting.scheme=paper"], 1.0),
+    ("dam_break_shift_fickian", "dam_break", ["shifting.scheme=fickian"], 1.0),
+] + [(f"gate_E{e}MPa", "dam_break_elastic_gate", [f"solids.gate.material.youngs_modulus={e}e6"], 0.4)
+     for e in (1, 4, 12, 25, 50)]
+
+
+def run_stress(out=None, only=None, quick=False, log=print):
+    out = Path(out or "renders/stress")
+    rows = []
+    for name, scene, overrides, end in CASES:
+        if only and not any(o in name for o in only):
+            continue
+        if quick:
+            end = min(end, 0.1)
+        log(f"stress: {name} ...")
+        s, err = run_scene_process(scene, overrides, out / name, end=end, render=False)
+        row = {"case": name, "scene": scene, "overrides": " ".join(overrides), "end": end,
+               "status": s["status"] if s else "error", "sim_time": s["sim_time"] if s else 0.0,
+               "wall_s": s["wall_time_s"] if s else 0.0,
+               "message": (s["message"] if s else err) or ""}
+        rows.append(row)
+        log(f"  {row['status']} at t = {row['sim_time']:.4g} s ({row['wall_s']:.0f} s wall) {row['message']}")
+        write_tables(out, rows)
+    return rows
+
+
+def write_tables(out, rows):
+    cols = ["case", "scene", "overrides", "end", "status", "sim_time", "wall_s", "message"]
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=cols)
+    w.writeheader()
+    for r in rows:
+        w.writerow(r)
+    atomic_write_text(Path(out) / "stress.csv", buf.getvalue())
+    md = ["| case | overrides | target end [s] | status | reached [s] | wall [s] | message |", "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        md.append(f"| {r['case']} | {r['overrides'] or '-'} | {r['end']:g} | {r['status']} | {r['sim_time']:.4g} | "
+                  f"{r['wall_s']:.0f} | {r['message'].replace('|', '/')} |")
+    atomic_write_text(Path(out) / "stress.md", "\n".join(md) + "\n")
