@@ -25,6 +25,9 @@ from .neighbors import DomainError
 from .probes import ProbeSet
 
 
+ENERGY_CHECK_EVERY = 25  # outer steps between runaway-energy checks
+
+
 class UnstableError(RuntimeError):
     """The run went unstable; the message says what, where and when."""
 
@@ -101,6 +104,7 @@ class Simulation:
             from .fluid import FluidSolver
             self.fluid = FluidSolver(cfg, fluid_layout(cfg), wall_layout(cfg), solid=self.solid)
         self._probes = ProbeSet(cfg, self)
+        self._energy_budget = None
         self._started = False
         self.wall_time = 0.0
         self._next_probe_t = 0.0
@@ -175,7 +179,13 @@ class Simulation:
             self.pcg_iters.append(stats.get("pcg_iters", 0))
             if not stats.get("pcg_converged", True):
                 self.pcg_not_converged += 1
+            res = stats.get("pcg_residual", 0.0)
+            if not np.isfinite(res) or res > 1.0:
+                raise UnstableError(f"PCG failure: relative residual {res:.3g} after {stats.get('pcg_iters')} "
+                                    f"iterations (step {self.steps}, t = {self.t:.6g} s)")
+            self._check_fluid_cfl(dt)
             if self.solid is not None:  # 2. solid sub-steps under the held load
+                self._check_solid_dt(dt / nsub, nsub)
                 t0 = time.perf_counter()
                 self.solid.advance(dt / nsub, nsub)
                 self.fluid.after_solid_advance()
@@ -184,6 +194,7 @@ class Simulation:
         else:
             dt, nsub = self._dt_solid_outer()
             dt = min(dt, remaining) if remaining > 1e-12 else dt
+            self._check_solid_dt(dt / nsub, nsub)
             t0 = time.perf_counter()
             self.solid.advance(dt / nsub, nsub)
             self.timers["solid"] += time.perf_counter() - t0
@@ -195,6 +206,53 @@ class Simulation:
         self.last_dt = dt
         if self.steps % cfg.stability.check_every == 0:
             self._check_health()
+        if self.steps % ENERGY_CHECK_EVERY == 1 or self.steps == 1:
+            self._check_energy()
+
+    def _check_solid_dt(self, dt_s, nsub):
+        """The central-difference step must stay under the Courant limit h / c_p (dt_safety = 1)."""
+        limit = self.solid.stable_dt() / self.cfg.solid_solver.dt_safety
+        if dt_s > limit * (1 + 1e-9):
+            raise UnstableError(
+                f"solid time-step violation: dt_S = {dt_s:.3g} s > h / c_p = {limit:.3g} s "
+                f"({nsub} sub-steps per step of {dt_s * nsub:.3g} s; solid_solver.substeps = "
+                f"{self.cfg.solid_solver.substeps}) at step {self.steps}, t = {self.t:.6g} s")
+
+    def _check_fluid_cfl(self, dt):
+        """With a fixed time.dt the fluid Courant number dt U_max / h must stay <= 1."""
+        if self.cfg.time.dt is None or not hasattr(self.fluid, "max_speed"):
+            return
+        u = self.fluid.max_speed()
+        cr = dt * u / self.cfg.h
+        if cr > 1.0:
+            raise UnstableError(f"CFL violation: dt = {dt:.3g} s with U_max = {u:.3g} m/s gives Courant number "
+                                f"{cr:.3g} > 1 (time.dt fixed) at step {self.steps}, t = {self.t:.6g} s")
+
+    def _check_energy(self):
+        """Runaway energy: kinetic + elastic energy beyond stability.energy_growth times the
+        energy the scene started with (initial kinetic + elastic + the fluid's potential energy
+        above its lowest particle)."""
+        e = self._energy_now()
+        if self._energy_budget is None:
+            self._energy_budget = e["kinetic"] + e["elastic"] + e.get("potential", 0.0) + 1e-9
+            return
+        cur = e["kinetic"] + e["elastic"]
+        if cur > self.cfg.stability.energy_growth * self._energy_budget:
+            raise UnstableError(f"runaway energy: kinetic + elastic = {cur:.3g} J/m > "
+                                f"{self.cfg.stability.energy_growth:g} x the initial budget {self._energy_budget:.3g} J/m "
+                                f"at step {self.steps}, t = {self.t:.6g} s")
+
+    def _energy_now(self):
+        e = {"kinetic": 0.0, "elastic": 0.0, "potential": 0.0}
+        if self.solid is not None:
+            se = self.solid.energy()
+            e["kinetic"] += se["kinetic"]
+            e["elastic"] += se["elastic"]
+        if self.fluid is not None and hasattr(self.fluid, "energy"):
+            fe = self.fluid.energy()
+            e["kinetic"] += fe["kinetic"]
+            e["potential"] += fe.get("potential", 0.0)
+        return e
 
     def _check_health(self):
         for part in (self.fluid, self.solid):
