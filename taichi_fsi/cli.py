@@ -24,7 +24,9 @@ def _add_ti_args(p):
 
 
 class Progress:
-    """tqdm bar over simulated time: dt, PCG iterations, solid sub-steps, ETA."""
+    """tqdm bar over simulated time (ETA from the simulated-time rate): dt, step, PCG iterations
+    (last / mean since the last refresh), solid sub-steps per step, and the share of wall time spent
+    rendering. On stderr, at most 5 refreshes a second; --quiet silences it."""
 
     def __init__(self, sim, quiet):
         self.bar = None
@@ -32,10 +34,15 @@ class Progress:
             return
         from tqdm import tqdm
         self.end = sim.cfg.time.end
-        self.bar = tqdm(total=self.end, unit="s(sim)", bar_format="{l_bar}{bar}| {n:.4f}/{total:.4f} s "
-                        "[{elapsed}<{remaining}] {postfix}", file=sys.stderr, dynamic_ncols=True)
-        self._last = 0.0
+        self.bar = tqdm(total=self.end, initial=sim.t, unit="s(sim)",
+                        bar_format="{l_bar}{bar}| {n:.4f}/{total:.4f} s [{elapsed}<{remaining}] {postfix}",
+                        file=sys.stderr, dynamic_ncols=True)
+        self._last = sim.t
         self._shown = 0.0
+        self._t0 = time.perf_counter()
+        self._steps = sim.steps
+        self._subs = sim.substeps_total
+        self._npcg = len(sim.pcg_iters)
 
     def update(self, sim):
         if self.bar is None:
@@ -46,11 +53,17 @@ class Progress:
         self._shown = now
         self.bar.update(sim.t - self._last)
         self._last = sim.t
-        post = {"dt": f"{sim.last_dt:.2e}", "step": sim.steps}
-        if sim.pcg_iters:
-            post["pcg"] = sim.pcg_iters[-1]
-        if sim.solid is not None:
-            post["sub"] = sim.substeps_total
+        post = {"dt": f"{sim.last_dt:.2e}" if sim.last_dt else "-", "step": sim.steps}
+        recent = sim.pcg_iters[self._npcg:]
+        if recent:
+            post["pcg"] = f"{recent[-1]}/{sum(recent) / len(recent):.0f}"  # last / mean since last refresh
+        self._npcg = len(sim.pcg_iters)
+        if sim.solid is not None and sim.steps > self._steps:
+            post["sub/step"] = round((sim.substeps_total - self._subs) / (sim.steps - self._steps))
+        self._steps, self._subs = sim.steps, sim.substeps_total
+        wall = now - self._t0
+        if wall > 0 and sim.timers.get("render"):
+            post["render"] = f"{100 * sim.timers['render'] / wall:.0f}%"
         self.bar.set_postfix(post, refresh=False)
 
     def close(self):

@@ -292,47 +292,58 @@ class FrameComposer:
         self.raster = Rasteriser(self.wr, self.hr, capacity)
         self.raster.set_cmap(FIELD_CMAPS.get(field))
         self.template = None
+        self._base = None
         self._limits = None
         self._font = None
         self.timings = {"raster": 0.0, "compose": 0.0, "chrome": 0.0}
 
     # the chrome (drawn once per colour range)
     def _draw_chrome(self, limits):
+        """The frame template: axes (drawn once) and the colour bar strip (redrawn when the range
+        changes; a strip of RIGHT px costs a third of a whole figure)."""
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
         t0 = time.perf_counter()
         W, H = self.W, self.H
-        fig = Figure(figsize=(W / 100.0, H / 100.0), dpi=100)
-        FigureCanvasAgg(fig)
-        ax = fig.add_axes([self.LEFT / W, self.bottom / H, self.wr / W, self.hr / H])
-        x0, y0, x1, y1 = self.extent
-        ax.set_xlim(x0, x1)
-        ax.set_ylim(y0, y1)
-        ax.set_xlabel("x [m]")
-        ax.set_ylabel("y [m]")
-        if self.title:
-            ax.set_title(self.title, loc="left", fontsize=10)
-        cax_l = (self.LEFT + self.wr + 14) / W
-        if self.field == "particle_class":
-            from matplotlib.patches import Patch
-            handles = [Patch(color=np.array(c) / 255.0, label=n) for c, n in zip(CLASS_COLOURS, CLASS_NAMES)]
-            handles.append(Patch(color=np.array(WALL_GREY) / 255.0, label="wall"))
-            fig.legend(handles=handles, loc="upper left", bbox_to_anchor=(cax_l - 0.01, 1 - self.TOP / H),
-                       fontsize=8, frameon=False, handlelength=1.0)
-        else:
+        c_strip = self.LEFT + self.wr + 2  # first column of the colour bar strip
+        if self._base is None:
+            fig = Figure(figsize=(W / 100.0, H / 100.0), dpi=100)
+            FigureCanvasAgg(fig)
+            ax = fig.add_axes([self.LEFT / W, self.bottom / H, self.wr / W, self.hr / H])
+            x0, y0, x1, y1 = self.extent
+            ax.set_xlim(x0, x1)
+            ax.set_ylim(y0, y1)
+            ax.set_xlabel("x [m]")
+            ax.set_ylabel("y [m]")
+            if self.title:
+                ax.set_title(self.title, loc="left", fontsize=10)
+            if self.field == "particle_class":
+                from matplotlib.patches import Patch
+                handles = [Patch(color=np.array(c) / 255.0, label=n) for c, n in zip(CLASS_COLOURS, CLASS_NAMES)]
+                handles.append(Patch(color=np.array(WALL_GREY) / 255.0, label="wall"))
+                fig.legend(handles=handles, loc="upper left", bbox_to_anchor=((c_strip + 8) / W, 1 - self.TOP / H),
+                           fontsize=8, frameon=False, handlelength=1.0)
+            fig.canvas.draw()
+            self._base = np.asarray(fig.canvas.buffer_rgba())[:, :, :3].copy()
+        self.template = self._base.copy()
+        if self.field != "particle_class":
             from matplotlib import colormaps
             from matplotlib.cm import ScalarMappable
             from matplotlib.colors import Normalize
-            cax = fig.add_axes([cax_l, self.bottom / H, 14 / W, self.hr / H])
-            sm = ScalarMappable(Normalize(*limits), colormaps[FIELD_CMAPS[self.field]])
-            cb = fig.colorbar(sm, cax=cax)
+            from matplotlib.ticker import FormatStrFormatter
+            ws = W - c_strip
+            fig = Figure(figsize=(ws / 100.0, H / 100.0), dpi=100)
+            FigureCanvasAgg(fig)
+            cax = fig.add_axes([12 / ws, self.bottom / H, 14 / ws, self.hr / H])
+            cb = fig.colorbar(ScalarMappable(Normalize(*limits), colormaps[FIELD_CMAPS[self.field]]), cax=cax)
             cb.set_label(FIELD_LABELS[self.field][2], fontsize=9)
             cb.ax.tick_params(labelsize=8)
-            from matplotlib.ticker import FormatStrFormatter
             cb.formatter = FormatStrFormatter("%g")  # no offset text: every tick reads in the label's unit
             cb.update_ticks()
-        fig.canvas.draw()
-        self.template = np.asarray(fig.canvas.buffer_rgba())[:, :, :3].copy()
+            fig.canvas.draw()
+            strip = np.asarray(fig.canvas.buffer_rgba())[:, :, :3]
+            ink = (strip != 255).any(axis=2, keepdims=True)  # keep the axes' tick labels under blank strip
+            self.template[:, c_strip:] = np.where(ink, strip, self._base[:, c_strip:])
         self._limits = limits
         self.timings["chrome"] += time.perf_counter() - t0
 
@@ -389,12 +400,21 @@ class FrameComposer:
 
 
 def png_bytes(img, compress_level=1):
-    """PNG encoding of an (H, W, 3) uint8 image (fast zlib level: frames are many)."""
-    import io as _io
-    from PIL import Image
-    buf = _io.BytesIO()
-    Image.fromarray(img).save(buf, format="PNG", compress_level=compress_level)
-    return buf.getvalue()
+    """PNG encoding of an (H, W, 3) uint8 image: no row filter, zlib at `compress_level`.
+
+    Frames are mostly flat colour, so filter 0 with fast zlib compresses them well (~40 kB for a
+    960 px frame) in ~5 ms, about four times faster than PIL's adaptive filtering at level 1."""
+    import struct
+    import zlib
+    img = np.ascontiguousarray(img, np.uint8)
+    h, w = img.shape[:2]
+    rows = np.zeros((h, 1 + 3 * w), np.uint8)  # a filter-type byte (0) in front of each row
+    rows[:, 1:] = img.reshape(h, 3 * w)
+
+    def chunk(kind, data):
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0))
+            + chunk(b"IDAT", zlib.compress(rows.tobytes(), compress_level)) + chunk(b"IEND", b""))
 
 
 def write_png(path, img, compress_level=1):
@@ -454,6 +474,7 @@ class RunRenderer:
         self.capacity = capacity
         self.frames_written = 0
         self.frame_times = []
+        self.io_s = {"png": 0.0, "video": 0.0}
         self.snapshots = []
 
     def _composer(self, parts):
@@ -473,12 +494,16 @@ class RunRenderer:
             return
         t0 = time.perf_counter()
         img = self.render(parts, t)
+        t1 = time.perf_counter()
         if self.do_frames:
             write_png(self.out_dir / "frames" / f"{index:05d}.png", img)
+        t2 = time.perf_counter()
         if self.do_video:
             if self.video is None:
                 self.video = VideoWriter(self.out_dir / "video.mp4", self.fps, (img.shape[1], img.shape[0]))
             self.video.append(img)
+        self.io_s["png"] += t2 - t1
+        self.io_s["video"] += time.perf_counter() - t2
         self.frames_written += 1
         self.frame_times.append(time.perf_counter() - t0)
 
@@ -519,7 +544,7 @@ class RunRenderer:
                 "snapshots": self.snapshots}
         if self.composer is not None:
             info["size"] = [self.composer.W, self.composer.H]
-            info["stage_s"] = dict(self.composer.timings)
+            info["stage_s"] = {**self.composer.timings, **self.io_s}
         return info, dt
 
     def close(self, sim, summary):

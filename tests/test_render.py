@@ -167,3 +167,11 @@ def test_snapshot_sheet_and_draw_particles(tmp_path, scene_path):
     cls = {"fluid": {"x": np.array([[0.0, 0.0], [0.1, 0.0]]), "cls": np.array([0, 3])}}
     p = render.snapshot_sheet(tmp_path / "cls.png", [cls], "particle_class", 0.02)
     assert p.exists()
+
+
+def test_png_writer_round_trip():
+    import imageio.v2 as imageio
+    import io as _io
+    a = (np.random.default_rng(0).random((37, 51, 3)) * 255).astype(np.uint8)
+    b = imageio.imread(_io.BytesIO(render.png_bytes(a)), format="png")
+    assert b.shape == a.shape and (b == a).all()
