@@ -703,7 +703,8 @@ def snapshot_sheet(path, snapshots, field, dx, ncols=3, titles=None, extent=None
                    panel_width=3.2, suptitle=None, dpi=130, solid_field=None):
     """One figure of several particle snapshots as panels with one shared colour range and colour bar
     (paper Fig. 7: gate snapshots every 0.04 s). snapshots: list of particle dicts (or (parts, t));
-    titles default to "t = ... s" when times are given. Returns the path written."""
+    titles default to "t = ... s" when times are given. `solid_field` colours the solid too, with
+    its own shared range and a second colour bar. Returns the path written."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -720,6 +721,13 @@ def snapshot_sheet(path, snapshots, field, dx, ncols=3, titles=None, extent=None
         if vmin is None:
             vmin, vmax = float(np.nanmin(allv)), float(np.nanmax(allv))
             vmin = min(vmin, 0.0) if field not in SIGNED_FIELDS else vmin
+    svmin = svmax = None
+    if solid_field is not None:
+        sv = [field_values(p, solid_field)[1] for p, _ in items]
+        sv = np.concatenate([v for v in sv if v is not None and len(v)] or [np.zeros(1)])
+        svmin, svmax = _default_limits(solid_field, sv, None, None)
+        if svmin is None:
+            svmin, svmax = min(float(np.nanmin(sv)), 0.0), float(np.nanmax(sv))
     ncols = max(1, min(ncols, len(items)))
     nrows = int(math.ceil(len(items) / ncols))
     aspect = (extent[3] - extent[1]) / (extent[2] - extent[0])
@@ -732,7 +740,7 @@ def snapshot_sheet(path, snapshots, field, dx, ncols=3, titles=None, extent=None
             continue
         parts, t = items[k]
         s = draw_particles(ax, parts, field, dx, vmin=vmin, vmax=vmax, colorbar=False, extent=extent,
-                           solid_field=solid_field)
+                           solid_field=solid_field, solid_vmin=svmin, solid_vmax=svmax)
         sc = s if s is not None else sc
         title = titles[k] if titles is not None else (f"t = {t:.2f} s" if t is not None else None)
         if title:
@@ -748,6 +756,12 @@ def snapshot_sheet(path, snapshots, field, dx, ncols=3, titles=None, extent=None
                        loc="outside lower center", ncols=len(CLASS_NAMES), fontsize=8)
         else:
             fig.colorbar(sc, ax=axes, label=FIELD_LABELS[field][2], shrink=0.9)
+    if solid_field is not None:
+        from matplotlib import colormaps
+        from matplotlib.cm import ScalarMappable
+        from matplotlib.colors import Normalize
+        fig.colorbar(ScalarMappable(Normalize(svmin, svmax), colormaps[FIELD_CMAPS[solid_field]]), ax=axes,
+                     label="solid: " + FIELD_LABELS[solid_field][2], shrink=0.9)
     if suptitle:
         fig.suptitle(suptitle)
     path = Path(path)
