@@ -468,6 +468,7 @@ class RunRenderer:
         self.fps = int(fps or oc.fps)
         self.snap_times = sorted(float(s) for s in oc.snapshots)
         self._snap_next = 0
+        self._snap_checked = False
         self.crange = ColourRange(self.field, colour_range or physical_range(cfg, self.field))
         self.composer = None
         self.video = None
@@ -501,11 +502,25 @@ class RunRenderer:
         if self.do_video:
             if self.video is None:
                 self.video = VideoWriter(self.out_dir / "video.mp4", self.fps, (img.shape[1], img.shape[0]))
+                self._prepend_earlier_frames(index, img.shape)
             self.video.append(img)
         self.io_s["png"] += t2 - t1
         self.io_s["video"] += time.perf_counter() - t2
         self.frames_written += 1
         self.frame_times.append(time.perf_counter() - t0)
+
+    def _prepend_earlier_frames(self, index, shape):
+        """A resumed run (first frame index > 0): the frames written before the checkpoint go into
+        the video first, decoded one at a time, so video.mp4 is that of an unbroken run."""
+        if index <= 0:
+            return
+        import imageio.v2 as imageio
+        for k in range(index):
+            p = self.out_dir / "frames" / f"{k:05d}.png"
+            if p.exists():
+                im = np.asarray(imageio.imread(p))[:, :, :3]
+                if im.shape == shape:
+                    self.video.append(im)
 
     # ---- stepper hooks ----
     def frame(self, sim, index):
@@ -516,6 +531,11 @@ class RunRenderer:
 
     def maybe_snapshot(self, sim):
         """Named snapshots: the first step at or after each output.snapshots time."""
+        if not self._snap_checked:  # a resumed run: snapshots before its start were written already
+            self._snap_checked = True
+            while (self._snap_next < len(self.snap_times) and self.snap_times[self._snap_next] < sim.t - 1e-12
+                   and (self.out_dir / "snapshots" / f"t_{self.snap_times[self._snap_next]:g}.png").exists()):
+                self._snap_next += 1
         if self._snap_next >= len(self.snap_times) or sim.t + 1e-12 < self.snap_times[self._snap_next]:
             return
         t0 = time.perf_counter()
@@ -771,3 +791,58 @@ def snapshot_sheet(path, snapshots, field, dx, ncols=3, titles=None, extent=None
     plt.close(fig)
     os.replace(tmp, path)
     return path
+
+
+# ---- cost of the frame path ---------------------------------------------------------------------
+def layout_snapshot(cfg):
+    """A particle snapshot of a scene's initial layout (geometry only, no solver): hydrostatic
+    pressure, zero velocity, stress and displacement. For timing and testing the renderer."""
+    from .geometry import fluid_layout, solid_layout, wall_layout
+    parts = {}
+    g = float(np.hypot(*cfg.gravity))
+    fl, wl, sl = fluid_layout(cfg), wall_layout(cfg), solid_layout(cfg)
+    if fl.n:
+        top = np.array([b.shape.box.max[1] for b in cfg.fluids.values()])[fl.block]
+        rho = np.array([b.density for b in cfg.fluids.values()])[fl.block]
+        parts["fluid"] = {"x": fl.x, "v": np.zeros_like(fl.x), "p": rho * g * (top - fl.x[:, 1]),
+                          "cls": np.zeros(fl.n, np.int32), "div_r": np.full(fl.n, 2.0)}
+    if wl.n:
+        parts["wall"] = {"x": wl.x, "p": np.zeros(wl.n)}
+    if sl.n:
+        parts["solid"] = {"x": sl.x, "X0": sl.x, "u": np.zeros_like(sl.x), "v": np.zeros_like(sl.x),
+                          "sigma": np.zeros((sl.n, 2, 2)), "block": sl.block, "clamped": sl.extra["clamped"]}
+    return parts
+
+
+def frame_cost(scene, overrides=None, frames=30, field=None):
+    """Milliseconds per frame of the frame path (raster, compose, PNG, video) on a scene's initial
+    layout, after one warm-up frame (kernel compilation, matplotlib import, ffmpeg start). Taichi
+    must be initialised. Example:
+
+        python -c "import taichi_fsi as t; t.init(); from taichi_fsi.render import frame_cost; \\
+                   print(frame_cost('scenes/dam_break_elastic_gate.yaml'))"
+    """
+    import tempfile
+    from .config import load_scene
+    cfg, _ = load_scene(scene, overrides)
+    parts = layout_snapshot(cfg)
+    with tempfile.TemporaryDirectory() as d:
+        rr = RunRenderer(cfg, d, field=field)
+        rr.do_frames = rr.do_video = True
+        t0 = time.perf_counter()
+        rr.write_frame(parts, 0.0, 0)
+        first = time.perf_counter() - t0
+        c = rr.composer
+        c.timings = {k: 0.0 for k in c.timings}
+        rr.io_s = {k: 0.0 for k in rr.io_s}
+        t0 = time.perf_counter()
+        for i in range(1, frames + 1):
+            rr.write_frame(parts, 0.001 * i, i)
+        total = time.perf_counter() - t0
+        stages = {k: v / frames * 1e3 for k, v in {**c.timings, **rr.io_s}.items()}
+        t1 = time.perf_counter()
+        rr.finish()
+        close = time.perf_counter() - t1
+    return {"scene": cfg.name, "particles": particle_count(parts), "size": [c.W, c.H], "field": rr.field,
+            "first_frame_ms": first * 1e3, "frame_ms": total / frames * 1e3, "stage_ms": stages,
+            "video_close_ms": close * 1e3}

@@ -175,3 +175,21 @@ def test_png_writer_round_trip():
     a = (np.random.default_rng(0).random((37, 51, 3)) * 255).astype(np.uint8)
     b = imageio.imread(_io.BytesIO(render.png_bytes(a)), format="png")
     assert b.shape == a.shape and (b == a).all()
+
+
+def test_resumed_run_video_holds_every_frame(tmp_path, scene_path):
+    import imageio.v2 as imageio
+    cfg = _plate(scene_path, **{"output.snapshots": [0.02]})
+    sim = FakeSim(cfg)
+    for first, last in ((0, 3), (3, 5)):  # a run stopped after frame 2, then resumed
+        rr = render.RunRenderer(cfg, tmp_path)
+        for i in range(first, last):
+            sim.t, sim.steps = 0.02 * i, i
+            rr.frame(sim, i)
+            rr.maybe_snapshot(sim)
+        rr.finish()
+        if first:
+            assert rr.snapshots == []  # t = 0.02 was written before the resume
+    reader = imageio.get_reader(tmp_path / "video.mp4")
+    assert sum(1 for _ in reader) == 5
+    reader.close()
