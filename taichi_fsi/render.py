@@ -543,9 +543,10 @@ class RunRenderer:
         img = None
         while self._snap_next < len(self.snap_times) and sim.t + 1e-12 >= self.snap_times[self._snap_next]:
             img = self.render(parts, sim.t) if img is None else img
-            name = f"t_{self.snap_times[self._snap_next]:g}.png"
-            write_png(self.out_dir / "snapshots" / name, img, compress_level=6)
-            self.snapshots.append(f"snapshots/{name}")
+            name = f"t_{self.snap_times[self._snap_next]:g}"
+            write_png(self.out_dir / "snapshots" / f"{name}.png", img, compress_level=6)
+            io.write_npz(self.out_dir / "snapshots" / f"{name}.npz", flatten_state(parts, sim.t))  # for sheets
+            self.snapshots.append(f"snapshots/{name}.png")
             self._snap_next += 1
         sim.timers["render"] += time.perf_counter() - t0  # the stepper times frame() only
 
@@ -573,6 +574,11 @@ class RunRenderer:
         t0 = time.perf_counter()
         from .benchmarks import make_figures
         try:
+            snaps = load_snapshots(self.out_dir, self.snap_times)
+            if len(snaps) >= 2:  # all named snapshots as one panel sheet (paper Fig. 7 for the gate)
+                snapshot_sheet(self.out_dir / "snapshots" / "sheet.png", snaps, self.field, self.cfg.dx,
+                               ncols=math.ceil(len(snaps) / math.ceil(len(snaps) / 5)), suptitle=f"{self.cfg.name}: {FIELD_LABELS[self.field][2]}")
+                info["sheet"] = "snapshots/sheet.png"
             figs = make_figures(self.out_dir, self.cfg, sim.probe_arrays(), sim, summary)
             summary["figures"] = [str(Path(f).relative_to(self.out_dir)) for f in figs]
         finally:
@@ -596,6 +602,24 @@ def unflatten_state(flat):
         phase, key = k.split("/", 1)
         parts.setdefault(phase, {})[key] = np.asarray(flat[k])
     return parts, t
+
+
+def flatten_state(parts, t):
+    """A particle snapshot as npz arrays: "phase/key" and "t" (the states/NNNNN.npz layout)."""
+    flat = {f"{ph}/{k}": np.asarray(v) for ph, d in parts.items() for k, v in d.items()}
+    flat["t"] = np.float64(t)
+    return flat
+
+
+def load_snapshots(run_dir, times=None):
+    """[(particles, t)] of a run's named snapshots (snapshots/t_<time>.npz), in time order; `times`
+    picks the requested ones (missing files are skipped). For benchmark figures (snapshot_sheet)."""
+    d = Path(run_dir) / "snapshots"
+    if times is None:
+        files = sorted(d.glob("t_*.npz"), key=lambda p: float(p.stem[2:]))
+    else:
+        files = [d / f"t_{float(t):g}.npz" for t in sorted(times)]
+    return [load_state(p) for p in files if p.exists()]
 
 
 def load_state(path):
@@ -688,7 +712,13 @@ def draw_particles(ax, parts, field, dx, cmap=None, vmin=None, vmax=None, colorb
         if ph not in parts:
             continue
         x = parts[ph]["x"]
-        if ph == phase and vals is not None:
+        v = vals if ph == phase else None
+        if ph == "solid" and np.any(parts[ph].get("clamped", 0)):  # clamps in dark grey, as in frames
+            cl = np.asarray(parts[ph]["clamped"], bool)
+            ax.scatter(x[cl, 0], x[cl, 1], s=s, c=[np.array(CLAMP_GREY) / 255.0], marker="s", linewidths=0)
+            x, v = x[~cl], (v[~cl] if v is not None else None)
+        if ph == phase and v is not None:
+            vals = v
             if field == "particle_class":
                 cm = ListedColormap(np.array(CLASS_COLOURS) / 255.0)
                 sc_main = ax.scatter(x[:, 0], x[:, 1], s=s, c=vals, cmap=cm,
@@ -699,6 +729,7 @@ def draw_particles(ax, parts, field, dx, cmap=None, vmin=None, vmax=None, colorb
                                      vmin=lo, vmax=hi, linewidths=0)
         elif ph == "solid" and solid_field is not None:
             _, sv = field_values(parts, solid_field)
+            sv = sv[~np.asarray(parts[ph].get("clamped", np.zeros(len(sv))), bool)]
             lo, hi = _default_limits(solid_field, sv, solid_vmin, solid_vmax)
             sc = ax.scatter(x[:, 0], x[:, 1], s=s, c=sv, cmap=FIELD_CMAPS[solid_field], vmin=lo, vmax=hi,
                             linewidths=0)
@@ -751,7 +782,8 @@ def snapshot_sheet(path, snapshots, field, dx, ncols=3, titles=None, extent=None
     ncols = max(1, min(ncols, len(items)))
     nrows = int(math.ceil(len(items) / ncols))
     aspect = (extent[3] - extent[1]) / (extent[2] - extent[0])
-    fig, axes = plt.subplots(nrows, ncols, figsize=(panel_width * ncols + 1.0, panel_width * aspect * nrows + 0.6),
+    fig, axes = plt.subplots(nrows, ncols, figsize=(panel_width * ncols + 1.2 * (1 + (solid_field is not None)),
+                                                    (panel_width * aspect + 0.65) * nrows + 0.5),
                              squeeze=False, constrained_layout=True)
     sc = None
     for k, ax in enumerate(axes.flat):

@@ -101,7 +101,10 @@ def test_video_frame_count_size_and_snapshots(tmp_path, scene_path):
     summary = {"wall_time_s": 1.0}
     rr.close(sim, summary)
     assert summary["render"]["frames"] == n
-    assert sorted(p.name for p in (tmp_path / "snapshots").iterdir()) == ["t_0.05.png", "t_0.1.png"]
+    assert sorted(p.name for p in (tmp_path / "snapshots").glob("*.png")) == ["sheet.png", "t_0.05.png", "t_0.1.png"]
+    snaps = render.load_snapshots(tmp_path)
+    assert [t for _, t in snaps] == pytest.approx([0.06, 0.1])  # the first frame at or after each time
+    assert snaps[0][0]["solid"]["sigma"].shape[1:] == (2, 2)
     assert len(list((tmp_path / "frames").glob("*.png"))) == n
     reader = imageio.get_reader(tmp_path / "video.mp4")
     frames = [f for f in reader]
