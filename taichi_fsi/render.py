@@ -878,3 +878,33 @@ def frame_cost(scene, overrides=None, frames=30, field=None):
     return {"scene": cfg.name, "particles": particle_count(parts), "size": [c.W, c.H], "field": rr.field,
             "first_frame_ms": first * 1e3, "frame_ms": total / frames * 1e3, "stage_ms": stages,
             "video_close_ms": close * 1e3}
+
+
+def field_panels(path, parts, fields, dx, extent=None, title=None, panel_width=4.5, dpi=130, ranges=None, t=None):
+    """One snapshot drawn once per field, side by side, each panel with its own colour bar (paper
+    Fig. 5: uy and sigma_xx at maximum deflection; Fig. 8: sigma_xx and sigma_yy at t = 0.14 s;
+    Fig. 11: ["pressure", "von_mises"]). ranges: {field: (vmin, vmax)}. Returns the path."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    x0, y0, x1, y1 = extent if extent is not None else _data_extent(parts, dx)
+    aspect = (y1 - y0) / (x1 - x0)
+    n = len(fields)
+    fig, axes = plt.subplots(1, n, figsize=(panel_width * n + 0.5, panel_width * aspect + 1.6),
+                             squeeze=False, constrained_layout=True)
+    for ax, f in zip(axes[0], fields):
+        lo, hi = (ranges or {}).get(f, (None, None))
+        sc = draw_particles(ax, parts, f, dx, vmin=lo, vmax=hi, extent=(x0, y0, x1, y1), colorbar=False)
+        if sc is not None:
+            fig.colorbar(sc, ax=ax, orientation="horizontal", label=FIELD_LABELS[f][2], shrink=0.7, aspect=30)
+        if t is not None:
+            ax.set_title(f"t = {t:.3f} s", fontsize=9)
+    if title:
+        fig.suptitle(title)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
+    fig.savefig(tmp, dpi=dpi)
+    plt.close(fig)
+    os.replace(tmp, path)
+    return path

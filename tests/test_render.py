@@ -167,6 +167,8 @@ def test_snapshot_sheet_and_draw_particles(tmp_path, scene_path):
     p = render.snapshot_sheet(tmp_path / "sheet.png", snaps, "uy", cfg.dx, ncols=2)
     img = imageio.imread(p)
     assert img.ndim == 3 and img.shape[0] > 100 and img.shape[1] > 100
+    p = render.field_panels(tmp_path / "fig5.png", snaps[-1][0], ["uy", "sigma_xx"], cfg.dx, t=0.25)
+    assert imageio.imread(p).shape[1] > imageio.imread(p).shape[0]  # panels side by side
     cls = {"fluid": {"x": np.array([[0.0, 0.0], [0.1, 0.0]]), "cls": np.array([0, 3])}}
     p = render.snapshot_sheet(tmp_path / "cls.png", [cls], "particle_class", 0.02)
     assert p.exists()
