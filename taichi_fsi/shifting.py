@@ -1,0 +1,208 @@
+"""Particle shifting with free-surface treatment (METHOD.md section 3, eqs. [22-33]).
+
+Called by the fluid step after advection (``FluidSolver.step`` item 7), on r^{n+1}:
+
+Pass A (one neighbour loop, every fluid particle a, over fluid and boundary neighbours b):
+    dr_a      = sum_b V r_ab W_ab                                   mean relative position, eq. [23]
+    div r_a   = -sum_b V r_ab . grad W_ab                           eq. [21]
+    M_a       = sum_b V grad W_ab (x) (r_b - r_a)                   correction moments, eq. [14]
+    grad C_a  = sum_b V grad W_ab                                   (fickian, and the normal)
+    count of neighbours inside the support
+Pass B (second neighbour loop): classes, normals, the shift and the Taylor-corrected fields
+    free surface   div r < chi                          n_a = -grad psi_a / |grad psi_a|, eqs. [27, 28],
+                                                        grad psi_a = sum_b V L_a grad W_ab
+    splashed       div r < chi and no neighbour         beta = 0: no shift
+    near surface   div r >= chi and a free-surface      the normal of its nearest free-surface
+                   neighbour closer than h              neighbour
+    interior       everything else                      full shift
+    Dr_a = eps dr_a (paper, eqs. [24, 25]) or -D grad C_a with D = fickian_D h^2 (Lind et al. 2012);
+    |Dr_a| capped at max_shift h; surface and near-surface: dr'_a = (I - n (x) n) Dr_a, eqs. [26, 30-32]
+    phi'_a = phi_a + dr'_a . grad phi_a for velocity and pressure, eqs. [22, 33], with the corrected
+    difference gradient sum_b V (phi_b - phi_a) L_a grad W_ab
+Pass C: move the particles and write the corrected fields.
+
+Neighbour search: the fluid step's cell list was built on the predicted positions r*; shifting
+evaluates distances at r^{n+1}, which differ from r* by dt |u^{n+1} - u^n| / 2 (a small fraction of
+h at CFL <= 0.5), so only pairs at the very edge of the support (W ~ 0) can be missed. This avoids a
+second binning per step; the choice is documented here as METHOD.md asks.
+
+Classes are stored in ``cls`` (the :class:`ShiftClass` values) for the renderer's particle-class
+colouring and the detached-particle count.
+"""
+from enum import IntEnum
+
+import taichi as ti
+
+from .fluid import Kind, PClass
+from .sph_kernel import SUPPORT, grad_w, inverse_or_identity, w
+
+
+class ShiftClass(IntEnum):
+    INTERIOR = 0
+    NEAR_SURFACE = 1
+    FREE_SURFACE = 2
+    SPLASHED = 3
+
+
+PassA = ti.types.struct(dr=ti.types.vector(2, float), div_r=float, M=ti.types.matrix(2, 2, float),
+                        gc=ti.types.vector(2, float), nnb=ti.i32)
+PassB = ti.types.struct(near=float, n=ti.types.vector(2, float), gv=ti.types.matrix(2, 2, float),
+                        gp=ti.types.vector(2, float))
+
+
+def make(cfg, fluid):
+    return Shifter(cfg, fluid)
+
+
+@ti.data_oriented
+class Shifter:
+    """Owns the shifting scratch fields; reads and writes the fluid solver's state fields."""
+
+    def __init__(self, cfg, fluid):
+        sc = cfg.shifting
+        self.f = fluid
+        self.scheme = sc.scheme
+        self.eps = float(sc.eps)
+        self.cap = float(sc.max_shift) * fluid.h
+        self.D = float(sc.fickian_D) * fluid.h ** 2
+        self.chi = float(cfg.fluid_solver.free_surface.threshold)
+        self.correct = bool(cfg.fluid_solver.kernel_correction)
+        self._allocated = False
+
+    def _allocate(self):
+        """Scratch fields, sized like the fluid solver's (which may create its Shifter first)."""
+        if self._allocated:
+            return
+        self._allocated = True
+        n = self.f.x.shape[0]
+        self.dr = ti.Vector.field(2, float, n)  # Dr (then dr')
+        self.div_r = ti.field(float, n)
+        self.L = ti.Matrix.field(2, 2, float, n)
+        self.gc = ti.Vector.field(2, float, n)
+        self.nnb = ti.field(ti.i32, n)
+        self.cls = ti.field(ti.i32, n)
+        self.normal = ti.Vector.field(2, float, n)
+        self.v_new = ti.Vector.field(2, float, n)
+        self.p_new = ti.field(float, n)
+        self.stat = ti.field(float, 2)  # 0: max |dr'|, 1: splashed count
+
+    # ---- pass A ---------------------------------------------------------------------------------
+    @ti.func
+    def _pair_a(self, i, j, acc: ti.template()):
+        f = self.f
+        rab = f.x[i] - f.x[j]
+        r = rab.norm()
+        if j != i and r < SUPPORT * f.h:
+            gw = grad_w(rab, f.h)
+            acc.dr += f.V * w(r, f.h) * rab  # eq. [23]
+            acc.div_r += -f.V * rab.dot(gw)
+            acc.M += f.V * gw.outer_product(-rab)
+            acc.gc += f.V * gw
+            acc.nnb += 1
+
+    @ti.kernel
+    def _pass_a(self):
+        f = self.f
+        for i in range(f.n):
+            if f.kind[i] == Kind.FLUID:
+                acc = PassA(dr=ti.Vector.zero(float, 2), div_r=0.0, M=ti.Matrix.zero(float, 2, 2),
+                            gc=ti.Vector.zero(float, 2), nnb=0)
+                f.grid.for_each_neighbor(i, f.xs[i], self._pair_a, acc)
+                self.div_r[i] = acc.div_r
+                Lm = ti.Matrix.identity(float, 2)
+                if ti.static(self.correct):
+                    Lm = inverse_or_identity(acc.M, 0.1)
+                self.L[i] = Lm
+                self.gc[i] = acc.gc
+                self.nnb[i] = acc.nnb
+                if ti.static(self.scheme == "paper"):
+                    self.dr[i] = self.eps * acc.dr  # eqs. [24, 25]
+                else:  # fickian, Lind et al. 2012: dr = -D grad C, grad C = sum V grad W
+                    self.dr[i] = -self.D * acc.gc
+                c = ShiftClass.INTERIOR
+                if acc.div_r < self.chi:
+                    c = ShiftClass.FREE_SURFACE if acc.nnb > 0 else ShiftClass.SPLASHED
+                self.cls[i] = c
+                gpsi = Lm @ acc.gc  # eq. [28]
+                nrm = gpsi.norm()
+                self.normal[i] = -gpsi / nrm if nrm > 0 else ti.Vector.zero(float, 2)  # eq. [27]
+            else:
+                self.cls[i] = -1  # boundary particles are not shifted
+                self.dr[i] = ti.Vector.zero(float, 2)
+
+    # ---- pass B ---------------------------------------------------------------------------------
+    @ti.func
+    def _pair_b(self, i, j, acc: ti.template()):
+        f = self.f
+        rab = f.x[i] - f.x[j]
+        r = rab.norm()
+        if j != i and r < SUPPORT * f.h:
+            gc = self.L[i] @ grad_w(rab, f.h)
+            vj = f.v[j]
+            if f.kind[j] != Kind.FLUID:
+                vj = f.vb[j]  # prescribed boundary velocity (walls; solid particles: their own)
+            acc.gv += f.V * (vj - f.v[i]).outer_product(gc)
+            acc.gp += f.V * (f.p[j] - f.p[i]) * gc
+            if self.cls[j] == ShiftClass.FREE_SURFACE and r < f.h and r < acc.near:
+                acc.near = r
+                acc.n = self.normal[j]
+
+    @ti.kernel
+    def _pass_b(self):
+        f = self.f
+        self.stat[0] = 0.0
+        self.stat[1] = 0.0
+        for i in range(f.n):
+            if f.kind[i] == Kind.FLUID:
+                acc = PassB(near=1e30, n=ti.Vector.zero(float, 2), gv=ti.Matrix.zero(float, 2, 2),
+                            gp=ti.Vector.zero(float, 2))
+                f.grid.for_each_neighbor(i, f.xs[i], self._pair_b, acc)
+                c = self.cls[i]
+                d = self.dr[i]
+                dn = d.norm()
+                if dn > self.cap:  # Lind et al.: |Dr| <= 0.2 h
+                    d *= self.cap / dn
+                nrm = self.normal[i]
+                if c == ShiftClass.INTERIOR and acc.near < 1e29:
+                    c = ShiftClass.NEAR_SURFACE
+                    nrm = acc.n
+                    self.normal[i] = nrm
+                    self.cls[i] = c
+                if c == ShiftClass.SPLASHED:
+                    d = ti.Vector.zero(float, 2)  # beta = 0
+                    self.stat[1] += 1.0
+                elif c != ShiftClass.INTERIOR:
+                    d = d - nrm * nrm.dot(d)  # tangential only, eqs. [26, 30-32]
+                self.dr[i] = d
+                self.v_new[i] = f.v[i] + acc.gv @ d  # eq. [22]
+                self.p_new[i] = f.p[i] + acc.gp.dot(d)  # eq. [33]
+                ti.atomic_max(self.stat[0], d.norm())
+
+    @ti.kernel
+    def _pass_c(self):
+        f = self.f
+        for i in range(f.n):
+            if f.kind[i] == Kind.FLUID:
+                f.x[i] += self.dr[i]
+                f.v[i] = self.v_new[i]
+                if f.cls[i] != PClass.SURFACE:  # Dirichlet particles keep P = 0
+                    f.p[i] = self.p_new[i]
+
+    def apply(self, dt=None):
+        """Shift the fluid particles in place (positions, velocity, pressure)."""
+        self.classify()
+        self._pass_c()
+
+    def classify(self):
+        """Passes A and B: classes, normals, the shift dr' and the corrected fields (nothing moves)."""
+        self._allocate()
+        self._pass_a()
+        self._pass_b()
+
+    # ---- queries --------------------------------------------------------------------------------
+    def max_shift(self) -> float:
+        return float(self.stat[0])
+
+    def splashed(self) -> int:
+        return int(self.stat[1])
+
