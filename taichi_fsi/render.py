@@ -750,6 +750,20 @@ def draw_particles(ax, parts, field, dx, cmap=None, vmin=None, vmax=None, colorb
     return sc_main
 
 
+def save_figure(fig, path, dpi=130, title=None):
+    """Save a matplotlib figure atomically (temporary name, then rename) and close it."""
+    import matplotlib.pyplot as plt
+    if title:
+        fig.suptitle(title)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
+    fig.savefig(tmp, dpi=dpi)
+    plt.close(fig)
+    os.replace(tmp, path)
+    return path
+
+
 def snapshot_sheet(path, snapshots, field, dx, ncols=3, titles=None, extent=None, vmin=None, vmax=None,
                    panel_width=3.2, suptitle=None, dpi=130, solid_field=None):
     """One figure of several particle snapshots as panels with one shared colour range and colour bar
@@ -814,15 +828,7 @@ def snapshot_sheet(path, snapshots, field, dx, ncols=3, titles=None, extent=None
         from matplotlib.colors import Normalize
         fig.colorbar(ScalarMappable(Normalize(svmin, svmax), colormaps[FIELD_CMAPS[solid_field]]), ax=axes,
                      label="solid: " + FIELD_LABELS[solid_field][2], shrink=0.9)
-    if suptitle:
-        fig.suptitle(suptitle)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
-    fig.savefig(tmp, dpi=dpi)
-    plt.close(fig)
-    os.replace(tmp, path)
-    return path
+    return save_figure(fig, path, dpi, suptitle)
 
 
 # ---- cost of the frame path ---------------------------------------------------------------------
@@ -899,12 +905,4 @@ def field_panels(path, parts, fields, dx, extent=None, title=None, panel_width=4
             fig.colorbar(sc, ax=ax, orientation="horizontal", label=FIELD_LABELS[f][2], shrink=0.7, aspect=30)
         if t is not None:
             ax.set_title(f"t = {t:.3f} s", fontsize=9)
-    if title:
-        fig.suptitle(title)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
-    fig.savefig(tmp, dpi=dpi)
-    plt.close(fig)
-    os.replace(tmp, path)
-    return path
+    return save_figure(fig, path, dpi, title)
