@@ -59,7 +59,7 @@ CLAMP_GREY = (90, 90, 90)
 FLUID_FLAT = (110, 170, 230)
 SOLID_FLAT = (240, 150, 60)
 BACKGROUND = (255, 255, 255)
-DISC_RADIUS = 0.6  # splat radius in dx: a little over dx/2 so a lattice reads as a body, gaps still show
+DISC_RADIUS = 0.6  # splat radius in dx (>= 4 px per dx): a little over dx/2, a lattice reads as a body
 
 
 def field_values(parts, field):
@@ -288,7 +288,9 @@ class FrameComposer:
         H = self.hr + self.TOP + self.BOTTOM
         self.bottom = self.BOTTOM + H % 2  # even height for libx264
         self.W, self.H = W, H + H % 2
-        self.radius = max(DISC_RADIUS * dx * self.scale, 0.5)
+        d_px = dx * self.scale  # particle spacing in pixels
+        # a few pixels per particle: discs that cover the lattice (r >= d / sqrt 2), else a moire of gaps
+        self.radius = max((DISC_RADIUS if d_px >= 4.0 else 0.72) * d_px, 0.5)
         self.raster = Rasteriser(self.wr, self.hr, capacity)
         self.raster.set_cmap(FIELD_CMAPS.get(field))
         self.template = None
