@@ -286,6 +286,11 @@ class SolidSolverConfig:
                         else "must be auto, paper or a positive integer")
     artificial_viscosity: ArtificialViscosity = opt(None, "Monaghan artificial viscosity")
     kernel_correction: bool = opt(True, "reference-configuration gradient correction matrix L0")
+    gradient_order: int = opt(2, "completeness of the corrected reference gradient: 1 = L0 grad0 W (exact for linear "
+                              "fields, METHOD.md 4); 2 = also exact for quadratic fields (moving least squares with "
+                              "the same weights; equal to 1 in a full support, fixes the bending strain at free "
+                              "surfaces). Needs kernel_correction", "",
+                              lambda v: None if v in (1, 2) else "must be 1 or 2")
 
 
 @dataclass(frozen=True)
