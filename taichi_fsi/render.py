@@ -18,7 +18,7 @@ Colour range of a run (fixed, so the video does not flicker):
   (the free-fall speed from H). Values beyond are clipped to the end colours.
 - solid fields (no physical scale known before the run): a "ratchet" range: symmetric
   [-m, m] for signed fields (sigma_xx, sigma_yy, uy), [0, m] for magnitudes, with m a round number
-  (1, 2, 2.5, 5 x 10^k) at least 1.25 x the largest value seen so far; it changes only when a value
+  (1, 1.5, 2, 2.5, 3, 4, 5, 6, 8 x 10^k) at least 1.25 x the largest value seen so far; it changes only when a value
   exceeds it (a handful of times per run, counted in summary.json ``render.range_changes``).
 - ``taichi-fsi render`` (``render_run_dir``) knows every state beforehand and uses one range for
   the whole run (the round number at or above the maximum over all states).
@@ -95,9 +95,9 @@ def resolve_field(cfg, field=None):
 
 
 def nice_ceil(v):
-    """Smallest of 1, 2, 2.5, 5 x 10^k that is >= v (v > 0)."""
+    """Smallest of 1, 1.5, 2, 2.5, 3, 4, 5, 6, 8 x 10^k that is >= v (v > 0)."""
     e = math.floor(math.log10(v))
-    for m in (1.0, 2.0, 2.5, 5.0, 10.0):
+    for m in (1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0):
         c = m * 10.0 ** e
         if c >= v * (1 - 1e-9):
             return c

@@ -123,7 +123,7 @@ def test_colour_range_ratchet_and_physical_scale():
     assert cr.update(np.array([3.0e4, -7.9e4]))
     assert cr.limits() == (-1.0e5, 1.0e5)
     assert not cr.update(np.array([9.9e4]))  # inside: no change, no flicker
-    assert cr.update(np.array([1.2e5])) and cr.limits() == (-2.0e5, 2.0e5) and cr.changes == 2
+    assert cr.update(np.array([1.2e5])) and cr.limits() == (-1.5e5, 1.5e5) and cr.changes == 2
     raw = {"name": "tank", "domain": {"min": [-0.1, -0.1], "max": [1.1, 1.1]}, "resolution": {"dx": 0.02},
            "time": {"end": 0.1}, "fluids": {"water": {"shape": {"box": {"min": [0, 0], "max": [1.0, 0.5]}}}}}
     cfg = build_scene(raw)
