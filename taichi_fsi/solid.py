@@ -371,6 +371,19 @@ class SolidSolver:
         self._diagnose()
         return {"kinetic": float(self.diag_ke[None]), "elastic": float(self.diag_ee[None])}
 
+    # ---- checkpoints (simulation.save_checkpoint / load_checkpoint) -----------------------------
+    def state_fields(self):
+        """The integrated state: restoring these fields continues the run unbroken."""
+        return {"u": self.u, "v": self.v, "f_fluid": self.f_fluid}
+
+    def state_scalars(self):
+        return {"t": self.t, "steps": self.steps}
+
+    def load_state_scalars(self, sc):
+        self.t = float(sc["t"])
+        self.steps = int(sc["steps"])
+        self._diagnose()
+
     # ---- queries --------------------------------------------------------------------------------
     def nearest_particle(self, block_name, at) -> int:
         """Index of the particle of `block_name` nearest `at` in the reference configuration."""
