@@ -1,0 +1,143 @@
+"""TLSPH solid: material law on one matrix, corrected reference gradients, deformation gradient and
+stress against analysis, invariants (rest, momentum, energy) and the coarse oscillating plate."""
+import math
+
+import numpy as np
+import pytest
+import taichi as ti
+
+from taichi_fsi.benchmarks import oscillating_plate as plate
+from taichi_fsi.simulation import Simulation
+from taichi_fsi.solid import cauchy_stress, pk1_stress
+
+DX = 0.004  # coarse: 5 particles through the 20 mm plate
+
+
+def _material(sim):
+    m = sim.cfg.solids["plate"].material
+    return m.lame_lambda, m.shear_modulus
+
+
+def _free_plate(scene_path, **over):
+    """The plate scene at dx = 4 mm without its clamp (a free body)."""
+    o = {"resolution.dx": DX, "solids.plate.clamp": None, "time.end": 0.01}
+    o.update(over)
+    return Simulation.from_scene(scene_path("oscillating_plate"), overrides=o, render=False)
+
+
+@ti.kernel
+def _stress_of(F: ti.types.matrix(2, 2, float), lam: float, mu: float) -> ti.types.matrix(2, 2, float):
+    return cauchy_stress(F, lam, mu)
+
+
+@ti.kernel
+def _pk1_of(F: ti.types.matrix(2, 2, float), lam: float, mu: float) -> ti.types.matrix(2, 2, float):
+    return pk1_stress(F, lam, mu)
+
+
+def _hooke_euler_almansi(F, lam, mu):
+    Fi = np.linalg.inv(F)
+    E = 0.5 * (F.T @ F - np.eye(2))
+    e = Fi.T @ E @ Fi
+    return lam * np.trace(e) * np.eye(2) + 2 * mu * e
+
+
+def test_material_law_on_one_matrix_matches_hooke_and_the_piola_transform():
+    lam, mu = 2.0e6, 0.7e6
+    F = np.array([[1.03, 0.02], [-0.01, 0.98]])
+    sig = _stress_of(ti.Matrix(F), lam, mu).to_numpy()
+    assert np.allclose(sig, _hooke_euler_almansi(F, lam, mu), rtol=1e-12, atol=1e-6)
+    P = _pk1_of(ti.Matrix(F), lam, mu).to_numpy()
+    assert np.allclose(P, np.linalg.det(F) * sig @ np.linalg.inv(F).T, rtol=1e-12, atol=1e-6)
+    assert np.abs(_pk1_of(ti.Matrix(np.eye(2)), lam, mu).to_numpy()).max() == 0.0
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_corrected_reference_gradient_is_exact_for_linear_fields_and_order_2_for_quadratic(scene_path, order):
+    sim = _free_plate(scene_path, **{"solid_solver.gradient_order": order})
+    s = sim.solid
+    X = s._X0_np
+    start, nb, G = s.nb_start.to_numpy(), s.nb.to_numpy()[:s.n_pairs], s.G.to_numpy()[:s.n_pairs]
+    a = np.repeat(np.arange(s.n), np.diff(start))
+
+    def grad(f):
+        out = np.zeros((s.n, 2))
+        np.add.at(out, a, (f[nb] - f[a])[:, None] * G)
+        return out
+    lin = 0.3 + 2.0 * X[:, 0] - 5.0 * X[:, 1]
+    assert np.abs(grad(lin) - [2.0, -5.0]).max() < 1e-9  # everywhere, edges and corners included
+    quad = 40.0 * X[:, 0] * X[:, 1] + 25.0 * X[:, 1] ** 2
+    exact = np.stack([40.0 * X[:, 1], 40.0 * X[:, 0] + 50.0 * X[:, 1]], 1)
+    err = np.abs(grad(quad) - exact).max()
+    if order == 2:
+        assert err < 1e-9
+    else:  # the centroid error at the free surfaces: about (0.5 dx) * 40
+        assert err > 0.05
+
+
+def test_uniform_stretch_gives_the_exact_constant_F_and_the_hooke_stress(scene_path):
+    sim = _free_plate(scene_path)
+    s = sim.solid
+    F0 = np.array([[1.002, 0.0], [0.0, 0.999]])
+    s.u.from_numpy(s._X0_np @ (F0 - np.eye(2)).T)
+    s._stress()
+    F = s.F.to_numpy()
+    assert np.abs(F - F0).max() < 1e-12  # every particle (interior and surface)
+    sig = s.snapshot()["sigma"]
+    lam, mu = _material(sim)
+    ref = _hooke_euler_almansi(F0, lam, mu)
+    assert abs(ref[0, 0]) > 1e3
+    assert np.abs(sig - ref).max() < 1e-9 * abs(ref).max()
+
+
+def test_rigid_rotation_gives_zero_stress(scene_path):
+    sim = _free_plate(scene_path)
+    s = sim.solid
+    th = 0.6  # a large rotation: a linear strain measure would give ~ mu th^2 / 2 ~ 1e5 Pa
+    R = np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]])
+    s.u.from_numpy(s._X0_np @ (R - np.eye(2)).T)
+    sig = s.snapshot()["sigma"]
+    _, mu = _material(sim)
+    assert np.abs(sig).max() < 1e-9 * mu
+
+
+def test_a_body_at_rest_stays_at_rest(scene_path):
+    sim = Simulation.from_scene(scene_path("oscillating_plate"), render=False, overrides={
+        "resolution.dx": DX, "solids.plate.initial_velocity": {"none": None}})
+    s = sim.solid
+    s.advance(s.stable_dt(), 300)
+    assert np.abs(s.u.to_numpy()).max() == 0.0
+    assert np.abs(s.v.to_numpy()).max() == 0.0
+    assert s.health() is None
+
+
+def test_a_free_body_keeps_its_momentum_to_rounding(scene_path):
+    sim = _free_plate(scene_path, **{"solids.plate.initial_velocity": {"uniform": {"value": [0.3, -0.2]}}})
+    s = sim.solid
+    rng = np.random.default_rng(0)
+    s.u.from_numpy(1e-4 * rng.standard_normal((s.n, 2)))  # so that internal and viscous forces act
+    p0 = s.momentum()
+    v0 = s.v.to_numpy().copy()
+    s.advance(s.stable_dt(), 200)
+    p1 = s.momentum()
+    assert np.abs(s.v.to_numpy() - v0).max() > 1e-3  # the forces were not zero
+    mass = sim.cfg.solids["plate"].material.density * sim.cfg.dx ** 2 * s.n
+    assert np.abs(p1 - p0).max() < 1e-12 * mass * 0.3
+    assert np.allclose(p0, mass * np.array([0.3, -0.2]), rtol=1e-12)
+
+
+def test_coarse_plate_period_amplitude_and_energy_against_thin_plate_theory(scene_path):
+    sim = Simulation.from_scene(scene_path("oscillating_plate"), render=False,
+                                overrides={"resolution.dx": DX, "time.end": 0.28})
+    summary = sim.run()
+    assert summary["status"] == "ok", summary["message"]
+    assert summary["stages"] == ["solid"]
+    assert summary["particles"]["fluid"] == 0
+    m = summary["metrics"]
+    th = plate.theory(sim.cfg)
+    assert m["period_theory"] == pytest.approx(0.2541, abs=2e-4)  # METHOD.md 6, from the scene
+    assert th["amplitude"] / th["L"] == pytest.approx(0.115, abs=1e-3)
+    assert m["half_periods_measured"] >= 2
+    assert abs(m["period_error"]) < 0.06
+    assert abs(m["amplitude_error"]) < 0.05
+    assert abs(m["energy_drift"]) < 0.02
