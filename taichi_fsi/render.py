@@ -57,7 +57,7 @@ CLASS_COLOURS = ((0x1f, 0x77, 0xb4), (0x2c, 0xa0, 0x2c), (0xff, 0x7f, 0x0e), (0x
 WALL_GREY = (150, 150, 150)
 CLAMP_GREY = (90, 90, 90)
 FLUID_FLAT = (110, 170, 230)
-SOLID_FLAT = (240, 150, 60)
+SOLID_FLAT = (140, 86, 75)  # brown: in none of the fluid colormaps nor the class colours
 BACKGROUND = (255, 255, 255)
 DISC_RADIUS = 0.6  # splat radius in dx (>= 4 px per dx): a little over dx/2, a lattice reads as a body
 
@@ -275,11 +275,12 @@ class FrameComposer:
 
     LEFT, RIGHT, TOP, BOTTOM = 84, 118, 34, 48
 
-    def __init__(self, extent, width, field, dx, title="", capacity=1):
+    def __init__(self, extent, width, field, dx, title="", capacity=1, has_solid=False):
         x0, y0, x1, y1 = [float(v) for v in extent]
         self.extent = (x0, y0, x1, y1)
         self.field = field
         self.title = title
+        self.has_solid = has_solid
         W = max(int(width), self.LEFT + self.RIGHT + 64)
         W += W % 2
         self.wr = W - self.LEFT - self.RIGHT
@@ -323,6 +324,8 @@ class FrameComposer:
                 from matplotlib.patches import Patch
                 handles = [Patch(color=np.array(c) / 255.0, label=n) for c, n in zip(CLASS_COLOURS, CLASS_NAMES)]
                 handles.append(Patch(color=np.array(WALL_GREY) / 255.0, label="wall"))
+                if self.has_solid:
+                    handles.append(Patch(color=np.array(SOLID_FLAT) / 255.0, label="solid"))
                 fig.legend(handles=handles, loc="upper left", bbox_to_anchor=((c_strip + 8) / W, 1 - self.TOP / H),
                            fontsize=8, frameon=False, handlelength=1.0)
             fig.canvas.draw()
@@ -484,7 +487,8 @@ class RunRenderer:
         if self.composer is None:
             cap = self.capacity or particle_count(parts)
             self.composer = FrameComposer(_scene_extent(self.cfg), self.cfg.output.image_width, self.field,
-                                          self.cfg.dx, title=self.cfg.name, capacity=cap)
+                                          self.cfg.dx, title=self.cfg.name, capacity=cap,
+                                          has_solid=self.cfg.has_solid)
         return self.composer
 
     def render(self, parts, t):
