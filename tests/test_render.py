@@ -198,3 +198,22 @@ def test_resumed_run_video_holds_every_frame(tmp_path, scene_path):
     reader = imageio.get_reader(tmp_path / "video.mp4")
     assert sum(1 for _ in reader) == 5
     reader.close()
+
+
+def test_run_with_the_stepper_writes_frames_video_and_timer(tmp_path, scene_path):
+    """End to end through Simulation (coarse plate, 3 output intervals): the stepper's hooks."""
+    import json
+    import imageio.v2 as imageio
+    from taichi_fsi.simulation import Simulation
+    ov = {"resolution.dx": 0.005, "time.end": 0.03, "output.every": 0.01, "output.snapshots": [0.02],
+          "output.image_width": 320, "benchmark": "none"}
+    sim = Simulation.from_scene(scene_path("oscillating_plate"), overrides=ov, out_dir=tmp_path)
+    summary = sim.run()
+    assert summary["status"] == "ok", summary["message"]
+    s = json.loads((tmp_path / "summary.json").read_text())
+    r = s["render"]
+    assert r["frames"] == 4 and r["snapshots"] == ["snapshots/t_0.02.png"]
+    assert 0 < s["timers_s"]["render"] < s["wall_time_s"] and 0 < r["render_share_of_wall"] < 1
+    reader = imageio.get_reader(tmp_path / "video.mp4")
+    assert sum(1 for _ in reader) == 4
+    reader.close()
