@@ -285,6 +285,13 @@ class FrameComposer:
         W += W % 2
         self.wr = W - self.LEFT - self.RIGHT
         self.scale = self.wr / (x1 - x0)  # pixels per metre
+        if (y1 - y0) * self.scale > 1.25 * W:  # a tall domain: fit its height instead, frame narrower
+            self.scale = 1.25 * W / (y1 - y0)
+            self.wr = max(int(round((x1 - x0) * self.scale)), 16)
+            W = self.LEFT + self.wr + self.RIGHT
+            if W % 2:
+                self.wr += 1
+                W += 1
         self.hr = max(int(round((y1 - y0) * self.scale)), 16)
         H = self.hr + self.TOP + self.BOTTOM
         self.bottom = self.BOTTOM + H % 2  # even height for libx264
@@ -360,7 +367,7 @@ class FrameComposer:
         w, h = 170, 22
         tile = Image.new("RGB", (w, h), BACKGROUND)
         ImageDraw.Draw(tile).text((0, 2), f"t = {t:.4f} s", fill=(0, 0, 0), font=self._font)
-        r0, c0 = max(self.TOP - h - 6, 0), self.LEFT + self.wr - w
+        r0, c0 = max(self.TOP - h - 6, 0), max(min(self.LEFT + self.wr, self.W) - w, 0)
         img[r0:r0 + h, c0:c0 + w] = np.asarray(tile)
 
     def rasterise(self, parts, limits):
