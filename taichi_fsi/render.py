@@ -499,7 +499,9 @@ class RunRenderer:
         return self.composer
 
     def render(self, parts, t):
-        _, vals = field_values(parts, self.field)
+        phase, vals = field_values(parts, self.field)
+        if phase == "solid" and vals is not None and "clamped" in parts["solid"]:
+            vals = vals[~np.asarray(parts["solid"]["clamped"], bool)]  # clamps are drawn grey, not coloured
         self.crange.update(vals)
         return self._composer(parts).compose(parts, t, self.crange.limits())
 
