@@ -84,6 +84,14 @@ def field_values(parts, field):
     return phase, d[key]
 
 
+def coloured_values(parts, field):
+    """The values a frame colours (field_values less clamp particles, which are drawn grey)."""
+    phase, vals = field_values(parts, field)
+    if phase == "solid" and vals is not None and "clamped" in parts["solid"]:
+        vals = vals[~np.asarray(parts["solid"]["clamped"], bool)]
+    return vals
+
+
 def resolve_field(cfg, field=None):
     """The colour field a run uses: `field`, else output.field; "auto" = pressure with fluid, else uy."""
     f = field or (cfg.output.field if cfg.output is not None else "auto")
@@ -499,10 +507,7 @@ class RunRenderer:
         return self.composer
 
     def render(self, parts, t):
-        phase, vals = field_values(parts, self.field)
-        if phase == "solid" and vals is not None and "clamped" in parts["solid"]:
-            vals = vals[~np.asarray(parts["solid"]["clamped"], bool)]  # clamps are drawn grey, not coloured
-        self.crange.update(vals)
+        self.crange.update(coloured_values(parts, self.field))
         return self._composer(parts).compose(parts, t, self.crange.limits())
 
     def write_frame(self, parts, t, index):
@@ -660,7 +665,7 @@ def render_run_dir(run_dir, field=None, fps=None):
         m = 0.0
         for p in files:
             parts, _ = load_state(p)
-            v = field_values(parts, f)[1]
+            v = coloured_values(parts, f)
             if v is not None and len(v) and np.isfinite(v).any():
                 m = max(m, float(np.nanmax(np.abs(np.where(np.isfinite(v), v, 0.0)))))
             cap = max(cap, particle_count(parts))
