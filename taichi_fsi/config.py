@@ -233,6 +233,11 @@ class SolidBlock:
     clamp: Optional[Shape] = opt(None, "extra particles (box) held at U = 0; may lie inside a wall, whose particles there give way")
     initial_velocity: Optional[InitialVelocity] = opt(None, "initial velocity field (default: at rest)")
     damping: float = opt(0.0, "Rayleigh mass-proportional damping xi, eq. [45]", "1/s", nonnegative)
+    clamp_condition: str = opt("fixed", "fixed: clamp particles keep U = 0 and carry stress (METHOD.md 4); mirror: they "
+                               "are ghosts of the body particles mirrored across the clamp face, U_ghost = -U_mirror "
+                               "(U = 0 on the face itself, second order; stress-free ghosts, the force stays the exact "
+                               "derivative of the body's strain energy). The clamp box must touch one face of the shape",
+                               choices=("fixed", "mirror"))
 
 
 @dataclass(frozen=True)
@@ -261,6 +266,15 @@ class FluidSolverConfig:
     pcg: PCGConfig = opt(None, "pressure Poisson solve")
     free_surface: FreeSurfaceConfig = opt(None, "free-surface detection and blend")
     turbulence: TurbulenceConfig = opt(None, "turbulence model")
+    pressure_gradient: str = opt("symmetric", "pressure gradient in the correction: symmetric (eqs. [8, 10], momentum-conserving) "
+                                 "or corrected_difference (eqs. [7, 13], exact for linear P)",
+                                 choices=("symmetric", "corrected_difference"))
+    wall_pressure: str = opt("solve", "wall pressure in the fluid's gradient: solve (the PPE's own wall unknowns) or adami "
+                             "(re-extrapolated from the fluid with the hydrostatic term, Adami et al. 2012; experimental: "
+                             "fixes the floor row of a still tank but went unstable in the dam break)",
+                             choices=("solve", "adami"))
+    boundary_regularization: float = opt(1.0e-3, "relative diagonal added to wall rows of the PPE so that a "
+                                         "fluid-wall pocket with no free-surface particle stays non-singular", "", nonnegative)
 
 
 @dataclass(frozen=True)

@@ -118,6 +118,39 @@ def reverse_pairs(start, nb):
     return rev
 
 
+def mirror_partners(cfg: SceneConfig, x, block, clamped):
+    """ghost_of (n,): for a clamp particle of a block with clamp_condition: mirror, the index of the
+    body particle at its mirror image across the clamp face (-1 where there is none, and for every
+    other particle); mirror_of (n,) is the inverse map."""
+    n = len(x)
+    ghost_of = np.full(n, -1, np.int32)
+    dx = cfg.dx
+    for bi, (name, s) in enumerate(cfg.solids.items()):
+        if s.clamp is None or s.clamp_condition != "mirror":
+            continue
+        b, c = s.shape.box, s.clamp.box
+        tol = 1e-9 + 0.01 * dx
+        faces = [(0, b.min[0], c.max[0] <= b.min[0] + tol), (0, b.max[0], c.min[0] >= b.max[0] - tol),
+                 (1, b.min[1], c.max[1] <= b.min[1] + tol), (1, b.max[1], c.min[1] >= b.max[1] - tol)]
+        face = [(ax, pos) for ax, pos, ok in faces if ok]
+        if len(face) != 1:
+            raise ValueError(f"solids.{name}: clamp_condition mirror needs a clamp box that touches exactly one "
+                             f"face of the shape (clamp {c.min}..{c.max}, shape {b.min}..{b.max})")
+        ax, pos = face[0]
+        body = np.nonzero((block == bi) & (clamped == 0))[0]
+        key = {tuple(k): i for k, i in zip(np.round(x[body] / (0.5 * dx)).astype(np.int64).tolist(), body)}
+        for ci in np.nonzero((block == bi) & (clamped != 0))[0]:
+            img = x[ci].copy()
+            img[ax] = 2 * pos - img[ax]
+            j = key.get(tuple(np.round(img / (0.5 * dx)).astype(np.int64).tolist()))
+            if j is not None and np.linalg.norm(x[j] - img) < 0.01 * dx:
+                ghost_of[ci] = j
+    mirror_of = np.full(n, -1, np.int32)
+    has = ghost_of >= 0
+    mirror_of[ghost_of[has]] = np.nonzero(has)[0]
+    return ghost_of, mirror_of
+
+
 def initial_velocity(cfg: SceneConfig, x, block, clamped):
     """Initial velocities (n, 2) of the solid particles from each block's initial_velocity."""
     v = np.zeros_like(x)
@@ -171,6 +204,9 @@ class SolidSolver:
         self.X0 = ti.Vector.field(2, float, n)
         self.block = ti.field(ti.i32, n)
         self.clamped = ti.field(ti.i32, n)
+        self.elastic = ti.field(ti.i32, n)  # 0: a stress-free clamp particle (mirror clamps)
+        self.ghost_of = ti.field(ti.i32, n)  # mirror clamps: the body particle a ghost copies (-1: none)
+        self.mirror_of = ti.field(ti.i32, n)  # the ghost of a body particle (-1: none)
         self.nb_start = ti.field(ti.i32, n + 1)
         # integrated state
         self.u = ti.Vector.field(2, float, n)
@@ -205,6 +241,14 @@ class SolidSolver:
         self.clamped.from_numpy(clamp)
         self.grid.build(self.X0, n, "solid particle")
         self._X0_np, self._block_np, self._clamped_np = x, blk, clamp
+        ghost_of, mirror_of = mirror_partners(cfg, x, blk, clamp)
+        mirror_blocks = [i for i, s in enumerate(cfg.solids.values()) if s.clamp_condition == "mirror"]
+        elastic = ~((clamp != 0) & np.isin(blk, mirror_blocks))
+        self.ghost_of.from_numpy(ghost_of)
+        self.mirror_of.from_numpy(mirror_of)
+        self.elastic.from_numpy(elastic.astype(np.int32))
+        self._elastic_np = elastic
+        self.has_mirror = bool(mirror_blocks)
 
         cnt = ti.field(ti.i32, n)
         self._count_neighbours(cnt)
@@ -216,6 +260,7 @@ class SolidSolver:
         self.g = ti.Vector.field(2, float, max(1, self.n_pairs))
         self.G = ti.Vector.field(2, float, max(1, self.n_pairs))  # G_ab
         self.Gr = ti.Vector.field(2, float, max(1, self.n_pairs))  # G_ba of the same pair
+        self.Gsum = ti.Vector.field(2, float, n)  # sum_b G_ab
         self._fill_neighbours()
         nbs, gs = self.nb.to_numpy()[:self.n_pairs], self.g.to_numpy()[:self.n_pairs]
         G = reference_gradients(x, start, nbs, gs, self.vol, self.h, self.correct,
@@ -224,6 +269,9 @@ class SolidSolver:
         if self.n_pairs:
             self.G.from_numpy(G)
             self.Gr.from_numpy(G[rev])
+            gsum = np.zeros((n, 2))
+            np.add.at(gsum, np.repeat(np.arange(n), np.diff(start)), G)
+            self.Gsum.from_numpy(gsum)
 
         self.v.from_numpy(initial_velocity(cfg, x, blk, clamp))
         self.t = 0.0
@@ -266,11 +314,23 @@ class SolidSolver:
 
     # ---- one step -------------------------------------------------------------------------------
     @ti.func
+    def _u_seen(self, b):
+        """The displacement a neighbour b contributes to F: its own, or for a mirror-clamp ghost the
+        odd image -U of its body particle (U = 0 on the clamp face)."""
+        u = self.u[b]
+        if ti.static(self.has_mirror):
+            g = self.ghost_of[b]
+            if g >= 0:
+                u = -self.u[g]
+        return u
+
+    @ti.func
     def _deformation_gradient(self, a):
         """F_a = I + sum_b (U_b - U_a) (x) G_ab  (eq. [40])."""
         s = ti.Matrix.identity(float, 2)
+        ua = self._u_seen(a)
         for k in range(self.nb_start[a], self.nb_start[a + 1]):
-            s += (self.u[self.nb[k]] - self.u[a]).outer_product(self.G[k])
+            s += (self._u_seen(self.nb[k]) - ua).outer_product(self.G[k])
         return s
 
     @ti.kernel
@@ -279,7 +339,10 @@ class SolidSolver:
             F = self._deformation_gradient(a)
             b = self.block[a]
             self.F[a] = F
-            self.P[a] = pk1_stress(F, self.lam[b], self.mu[b])
+            P = ti.Matrix.zero(float, 2, 2)
+            if self.elastic[a]:
+                P = pk1_stress(F, self.lam[b], self.mu[b])
+            self.P[a] = P
             self.cof[a] = F.determinant() * F.inverse().transpose()
             self.xs[a] = self.X0[a] + self.u[a]
             self.vs[a] = self.v[a]
@@ -303,13 +366,18 @@ class SolidSolver:
                 blk = self.block[a]
                 rho = self.rho0[blk]
                 c = self.c0[blk]
-                acc = ti.Vector.zero(float, 2)
+                acc = self.P[a] @ self.Gsum[a]  # eq. [44]: sum_b (P_a G_ab - P_b G_ba)
                 for k in range(self.nb_start[a], self.nb_start[a + 1]):
                     b = self.nb[k]
-                    acc += self.P[a] @ self.G[k] - self.P[b] @ self.Gr[k]  # eq. [44]
+                    acc -= self.P[b] @ self.Gr[k]
                     if ti.static(self.alpha > 0.0 or self.beta > 0.0):
                         # -m_b Pi_ab (J F^-T)_ab g_ab; rho0 Pi_ab is a stress
                         acc -= self.vol * rho * self._viscous_pi(a, b, c) * 0.5 * (self.cof[a] + self.cof[b]) @ self.g[k]
+                if ti.static(self.has_mirror):
+                    g = self.mirror_of[a]
+                    if g >= 0:  # chain rule through U_ghost = -U_a: minus the ghost's own force
+                        for k in range(self.nb_start[g], self.nb_start[g + 1]):
+                            acc += self.P[self.nb[k]] @ self.Gr[k]
                 acc = acc / rho + self.f_fluid[a]
                 hx = 0.5 * self.xi[blk] * dt
                 v = ((1.0 - hx) * self.v[a] + dt * acc) / (1.0 + hx)  # eq. [45]
@@ -345,7 +413,8 @@ class SolidSolver:
             v = self.v[a]
             m = self.rho0[b] * self.vol
             self.diag_ke[None] += 0.5 * m * v.norm_sqr()
-            self.diag_ee[None] += self.vol * strain_energy(F, self.lam[b], self.mu[b])
+            if self.elastic[a]:
+                self.diag_ee[None] += self.vol * strain_energy(F, self.lam[b], self.mu[b])
             un = self.u[a].norm()
             ti.atomic_max(self.diag_umax[None], un)
             speed = v.norm()
@@ -399,7 +468,10 @@ class SolidSolver:
     def _cauchy(self):
         for a in range(self.n):
             b = self.block[a]
-            self.sigma[a] = cauchy_stress(self._deformation_gradient(a), self.lam[b], self.mu[b])
+            sig = ti.Matrix.zero(float, 2, 2)
+            if self.elastic[a]:
+                sig = cauchy_stress(self._deformation_gradient(a), self.lam[b], self.mu[b])
+            self.sigma[a] = sig
 
     def snapshot(self) -> dict:
         self._cauchy()

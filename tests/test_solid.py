@@ -126,9 +126,10 @@ def test_a_free_body_keeps_its_momentum_to_rounding(scene_path):
     assert np.allclose(p0, mass * np.array([0.3, -0.2]), rtol=1e-12)
 
 
-def test_coarse_plate_period_amplitude_and_energy_against_thin_plate_theory(scene_path):
-    sim = Simulation.from_scene(scene_path("oscillating_plate"), render=False,
-                                overrides={"resolution.dx": DX, "time.end": 0.28})
+@pytest.mark.parametrize("clamp", ["fixed", "mirror"])
+def test_coarse_plate_period_amplitude_and_energy_against_thin_plate_theory(scene_path, clamp):
+    sim = Simulation.from_scene(scene_path("oscillating_plate"), render=False, overrides={
+        "resolution.dx": DX, "time.end": 0.28, "solids.plate.clamp_condition": clamp})
     summary = sim.run()
     assert summary["status"] == "ok", summary["message"]
     assert summary["stages"] == ["solid"]
@@ -141,3 +142,7 @@ def test_coarse_plate_period_amplitude_and_energy_against_thin_plate_theory(scen
     assert abs(m["period_error"]) < 0.06
     assert abs(m["amplitude_error"]) < 0.05
     assert abs(m["energy_drift"]) < 0.02
+    snap = sim.solid.snapshot()
+    assert np.abs(snap["u"][snap["clamped"] == 1]).max() == 0.0  # the clamp itself never moves
+    if clamp == "mirror":  # the second-order clamp: 3.1 % at dx = 4 mm (fixed: 5.1 %)
+        assert abs(m["period_error"]) < 0.04
