@@ -26,6 +26,14 @@ One solid step (central difference, two kernel launches):
    ``v^{n+1/2} = ((1 - xi dt/2) v^{n-1/2} + dt a^n) / (1 + xi dt/2)``, ``U^{n+1} = U^n + dt v^{n+1/2}``,
    which is eq. [45] written with the half-step velocity. Clamped particles keep U = 0, v = 0.
 
+Clamps (``clamp_condition``): ``fixed`` (METHOD.md 4) holds the clamp particles at U = 0 and lets
+them carry stress; ``mirror`` makes them stress-free ghosts whose displacement is the odd image
+``-U`` of the body particle mirrored across the clamp face, so that U = 0 on the face itself (a
+fixed clamp acts ~1.7 dx inside the clamp box and lengthens the plate's period by ~1.7 % at
+dx = 2 mm). The ghost's force is passed back to its body particle (chain rule through
+``U_ghost = -U_body``), so the force stays the exact derivative of the body's strain energy and
+the clamp particles themselves never move.
+
 Materials are pure ``@ti.func`` of F (``cauchy_stress``, ``pk1_stress``, ``strain_energy``).
 """
 import math
@@ -277,7 +285,8 @@ class SolidSolver:
         self.t = 0.0
         self.steps = 0
         self.energy_history = []  # (t, kinetic, elastic) at the end of every advance()
-        self.peak = None  # snapshot at the largest |U| seen so far (benchmark figures)
+        self.peak = None  # snapshot at the first maximum of max |U| (benchmark figures)
+        self._peak_open = True
         self._diagnose()
         self._record()
 
@@ -424,8 +433,11 @@ class SolidSolver:
     def _record(self):
         ke, ee, umax = float(self.diag_ke[None]), float(self.diag_ee[None]), float(self.diag_umax[None])
         self.energy_history.append((self.t, ke, ee))
-        if np.isfinite(umax) and (self.peak is None or umax > self.peak["umax"]):
-            self.peak = {"t": self.t, "umax": umax, "parts": self.snapshot()}
+        if self._peak_open and np.isfinite(umax):  # the first maximum of max |U| (then frozen)
+            if self.peak is None or umax > self.peak["umax"]:
+                self.peak = {"t": self.t, "umax": umax, "parts": self.snapshot()}
+            elif umax < 0.5 * self.peak["umax"]:
+                self._peak_open = False
 
     def health(self):
         bad = int(self.diag_bad[None])

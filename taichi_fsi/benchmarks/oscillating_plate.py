@@ -119,6 +119,11 @@ def metrics(cfg, probes, sim):
         # |extrema| ~ A exp(-t / tau): loss per period
         slope = np.polyfit(te, np.log(np.abs(ue)), 1)[0]
         out["amplitude_decay_per_period"] = float(1.0 - math.exp(slope * period))
+    if sim is not None and sim.solid is not None:
+        out["solid_particles"] = int(sim.solid.n)
+        out["solid_steps"] = int(sim.solid.steps)
+        if sim.t > 0:  # wall seconds of solid work per 0.1 s simulated (the paper's speed unit)
+            out["solid_wall_s_per_0p1s"] = float(sim.timers.get("solid", 0.0) / sim.t * 0.1)
     hist = np.asarray(getattr(sim.solid, "energy_history", []) if sim is not None and sim.solid is not None else [])
     if len(hist) >= 2:
         e = hist[:, 1] + hist[:, 2]
