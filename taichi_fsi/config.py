@@ -252,6 +252,9 @@ class PCGConfig:
 class FreeSurfaceConfig:
     threshold: float = opt(1.4, "div r below which a particle is free surface (P = 0), eq. [21]", "", positive)
     blend_width: float = opt(0.2, "width of the smooth blend above the threshold (alpha goes 0 -> 1 over it)", "", nonnegative)
+    ghost_extension: bool = opt(True, "PPE rows next to free-surface particles get the missing kernel support as ghost "
+                                "neighbours holding the linear extension through P = 0 (an extra SPD diagonal 2 (w_full - w_a)); "
+                                "without it the truncated Laplacian over-predicts the pressure under the surface row")
 
 
 @dataclass(frozen=True)
@@ -266,13 +269,19 @@ class FluidSolverConfig:
     pcg: PCGConfig = opt(None, "pressure Poisson solve")
     free_surface: FreeSurfaceConfig = opt(None, "free-surface detection and blend")
     turbulence: TurbulenceConfig = opt(None, "turbulence model")
-    pressure_gradient: str = opt("symmetric", "pressure gradient in the correction: symmetric (eqs. [8, 10], momentum-conserving) "
-                                 "or corrected_difference (eqs. [7, 13], exact for linear P)",
-                                 choices=("symmetric", "corrected_difference"))
+    pressure_gradient: str = opt("hybrid", "pressure gradient in the correction: symmetric (eqs. [8, 10], momentum-conserving, "
+                                 "repulsive), corrected_difference (eqs. [7, 13], exact for linear P, also in truncated "
+                                 "support), or hybrid (corrected difference on free-surface particles and their neighbours, "
+                                 "symmetric elsewhere)", choices=("hybrid", "symmetric", "corrected_difference"))
     wall_pressure: str = opt("solve", "wall pressure in the fluid's gradient: solve (the PPE's own wall unknowns) or adami "
                              "(re-extrapolated from the fluid with the hydrostatic term, Adami et al. 2012; experimental: "
                              "fixes the floor row of a still tank but went unstable in the dam break)",
                              choices=("solve", "adami"))
+    density_invariance: float = opt(0.0, "relaxed density-invariance term gamma (Asai et al. 2012) added to the PPE source of "
+                                    "interior particles: gamma rho (sigma - sigma0) / (sigma0 dt^2), sigma = sum V W; 0 = off "
+                                    "(METHOD.md's pure velocity-divergence PPE)", "", nonnegative)
+    contact_distance: float = opt(0.75, "no-penetration guard: a fluid particle closer than this (in dx) to a boundary "
+                                  "particle loses the velocity component towards it (0: off)", "dx", nonnegative)
     boundary_regularization: float = opt(1.0e-3, "relative diagonal added to wall rows of the PPE so that a "
                                          "fluid-wall pocket with no free-surface particle stays non-singular", "", nonnegative)
 

@@ -1,0 +1,24 @@
+# Classic 2D dam break (Martin & Moyce 1952; Koshizuka & Oka 1996): a water column a wide and 2a
+# high released against the left wall of a tank 4a wide, a = 0.146 m. Surge front x/a against
+# t sqrt(2g/a).
+name: dam_break
+benchmark: dam_break
+domain: {min: [-0.03, -0.03], max: [0.614, 1.2]}
+resolution: {dx: 0.0048667}          # a / 30: 30 x 60 fluid particles
+time: {end: 0.3, cfl: 0.25}
+fluids:
+  water:
+    shape: {box: {min: [0.0, 0.0], max: [0.146, 0.292]}}
+    density: 1000.0
+    dynamic_viscosity: 1.0e-3
+walls:
+  tank:
+    shape: {box_outline: {min: [0.0, 0.0], max: [0.584, 0.45]}}
+    open_top: true
+fluid_solver:
+  pcg: {tol: 1.0e-4, max_iter: 300}
+shifting: {scheme: none}             # taichi_fsi/shifting.py is not written yet
+probes:
+  front: {kind: fluid_front, body: water}
+  p_wall: {kind: pressure, at: [0.579, 0.01]}
+output: {every: 0.01, frames: false, video: false, snapshots: [0.1, 0.2, 0.3]}

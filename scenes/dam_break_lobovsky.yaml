@@ -1,0 +1,26 @@
+# Dam break with wall pressure sensors (Lobovsky et al. 2014): column 0.6 m x H = 0.3 m in a tank
+# 1.61 m long; sensors on the right wall at y = 3, 15, 30, 80 mm. p/(rho g H) vs t sqrt(g/H).
+name: dam_break_lobovsky
+benchmark: dam_break_lobovsky
+domain: {min: [-0.05, -0.05], max: [1.66, 0.75]}
+resolution: {dx: 0.01}               # H / 30: 60 x 30 fluid particles
+time: {end: 1.1, cfl: 0.25}          # t sqrt(g/H) up to 6.3
+fluids:
+  water:
+    shape: {box: {min: [0.0, 0.0], max: [0.6, 0.3]}}
+    density: 1000.0
+    dynamic_viscosity: 1.0e-3
+walls:
+  tank:
+    shape: {box_outline: {min: [0.0, 0.0], max: [1.61, 0.6]}}
+    open_top: true
+fluid_solver:
+  pcg: {tol: 1.0e-4, max_iter: 300}
+shifting: {scheme: none}             # taichi_fsi/shifting.py is not written yet
+probes:
+  front: {kind: fluid_front, body: water}
+  p1: {kind: pressure, at: [1.61, 0.003]}
+  p2: {kind: pressure, at: [1.61, 0.015]}
+  p3: {kind: pressure, at: [1.61, 0.030]}
+  p4: {kind: pressure, at: [1.61, 0.080]}
+output: {every: 0.02, frames: false, video: false, snapshots: [0.5, 0.8]}

@@ -1,0 +1,22 @@
+# Still water in a tank (METHOD.md 2: the test of the wall treatment). 0.5 m wide, 0.3 m deep.
+# After 2 s the bottom pressure should be rho g depth within 2 %, the water still and flat.
+name: hydrostatic
+benchmark: hydrostatic
+domain: {min: [-0.05, -0.05], max: [0.55, 0.45]}
+resolution: {dx: 0.01}               # 50 x 30 fluid particles
+time: {end: 2.0, cfl: 0.05}          # small Courant number: the contact line at the walls is unstable at 0.2
+fluids:
+  water:
+    shape: {box: {min: [0.0, 0.0], max: [0.5, 0.3]}}
+    density: 1000.0
+    dynamic_viscosity: 1.0e-3
+walls:
+  tank:
+    shape: {box_outline: {min: [0.0, 0.0], max: [0.5, 0.4]}}
+    open_top: true
+fluid_solver:
+  pcg: {tol: 1.0e-6, max_iter: 500}
+shifting: {scheme: none}             # taichi_fsi/shifting.py is not written yet
+probes:
+  p_bottom: {kind: pressure, at: [0.25, 0.005]}
+output: {every: 0.05, frames: false, video: false, snapshots: [2.0]}

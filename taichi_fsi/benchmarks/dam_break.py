@@ -1,0 +1,76 @@
+"""Dam break, column a x 2a in a tank 4a wide (Martin & Moyce 1952; Koshizuka & Oka 1996).
+
+Non-dimensional surge front Z = x_front / a against T = t sqrt(2 g / a). Reference: Koshizuka &
+Oka's experiment (``reference/dam_break_2d/koshizuka_oka1996_front_exp.csv``) and Martin & Moyce's
+n^2 = 2 series. ``front_rms_error``: RMS over the reference points (inside the simulated span and
+before the front reaches the far wall, Z < 4 - 0.05) of (Z_sim - Z_ref) / Z_ref.
+"""
+import numpy as np
+
+from ..reference import load
+
+REFS = {"Koshizuka & Oka 1996 (exp.)": "dam_break_2d/koshizuka_oka1996_front_exp.csv",
+        "Martin & Moyce 1952, a = 2.25 in": "dam_break_2d/martin_moyce1952_front_n2_a2.25in.csv",
+        "Martin & Moyce 1952, a = 1.125 in": "dam_break_2d/martin_moyce1952_front_n2_a1.125in.csv"}
+PRIMARY = "Koshizuka & Oka 1996 (exp.)"
+
+
+def scales(cfg):
+    b = next(iter(cfg.fluids.values()))
+    a = b.shape.box.max[0] - b.shape.box.min[0]
+    g = float(np.hypot(*cfg.gravity))
+    x0 = b.shape.box.min[0]
+    w = next(iter(cfg.walls.values())).shape.rect
+    return a, g, x0, (w.max[0] - x0) / a
+
+
+def nondim(cfg, probes):
+    a, g, x0, width = scales(cfg)
+    T = probes["t"] * np.sqrt(2 * g / a)
+    Z = (probes["front"] - x0) / a
+    return T, Z, width
+
+
+def front_error(T, Z, Tr, Zr, zmax):
+    m = (Tr >= T.min()) & (Tr <= T.max()) & (Zr < zmax - 0.05) & (Tr > 0)
+    if not np.any(m):
+        return float("nan"), 0
+    d = (np.interp(Tr[m], T, Z) - Zr[m]) / Zr[m]
+    return float(np.sqrt(np.mean(d ** 2))), int(m.sum())
+
+
+def metrics(cfg, probes, sim):
+    T, Z, width = nondim(cfg, probes)
+    out = {}
+    for label, rel in REFS.items():
+        Tr, Zr = load(rel).xy()
+        err, n = front_error(T, Z, Tr, Zr, width)
+        key = "front_rms_error" if label == PRIMARY else "front_rms_error_" + rel.split("/")[-1][:-4]
+        out[key] = err
+        out[key + "_points"] = n
+    if "p_wall" in probes:
+        out["p_wall_max"] = float(np.max(probes["p_wall"]))
+    return out
+
+
+def figures(run_dir, cfg, probes, sim, summary):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from pathlib import Path
+    T, Z, width = nondim(cfg, probes)
+    fig, ax = plt.subplots(figsize=(6, 4.2), dpi=120)
+    for (label, rel), mk in zip(REFS.items(), ("ks", "b^", "gv")):
+        Tr, Zr = load(rel).xy()
+        ax.plot(Tr, Zr, mk, ms=5, mfc="none", label=label)
+    ax.plot(T, Z, "r-", lw=2, label=f"ISPH, dx = a/{scales(cfg)[0] / cfg.dx:.0f}")
+    ax.set_xlabel(r"$t\sqrt{2g/a}$")
+    ax.set_ylabel(r"$x_{front}/a$")
+    ax.set_ylim(1, width + 0.2)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = Path(run_dir) / "dam_break_front.png"
+    fig.savefig(path)
+    plt.close(fig)
+    return [path]

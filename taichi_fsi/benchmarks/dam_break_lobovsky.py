@@ -1,0 +1,101 @@
+"""Dam break with wall pressure sensors (Lobovsky et al. 2014, J. Fluids Struct. 48:407).
+
+Column 0.6 m long x H = 0.3 m high in a tank 1.61 m long; sensors p1..p4 on the right wall at
+y = 3, 15, 30, 80 mm. Units p / (rho g H) against T = t sqrt(g / H). Reference: the raw
+20 kHz series of one repetition (``*_tnlsph.csv``) and the digitised curves (``*_digitized_pysph``).
+
+Metrics, per sensor k where data exist:
+- ``impact_T_p<k>``: first T where p / (rho g H) exceeds ``IMPACT_LEVEL``; ``impact_T_ref_p<k>`` the
+  same on the measurement, ``impact_T_error_p<k>`` their difference (target |.| < 0.1 at sensor 1);
+- ``level_p<k>``: mean over T in ``LEVEL_WINDOW`` (the quasi-static level after the impact),
+  ``level_ref_p<k>``, ``level_error_p<k>`` relative (target < 15 % at sensor 1).
+"""
+import numpy as np
+
+from ..reference import listing, load
+
+SENSORS = {"p1": 1, "p2": 2, "p3": 3, "p4": 4}
+IMPACT_LEVEL = 0.1
+LEVEL_WINDOW = (3.5, 5.5)
+FOLDER = "dam_break_2d"
+
+
+def refs(k):
+    """{label: (T, p)} of the data files of sensor k."""
+    out = {}
+    for name in listing(FOLDER):
+        if name.startswith(f"lobovsky2014_pressure_sensor{k}_"):
+            T, p = load(f"{FOLDER}/{name}").xy()
+            out["raw (one repetition)" if name.endswith("tnlsph.csv") else "digitised"] = (T, p)
+    return out
+
+
+def scales(cfg):
+    b = next(iter(cfg.fluids.values()))
+    H = b.shape.box.max[1] - b.shape.box.min[1]
+    g = float(np.hypot(*cfg.gravity))
+    return H, g, b.density
+
+
+def first_crossing(T, p, level):
+    i = np.flatnonzero(np.asarray(p) > level)
+    return float(T[i[0]]) if len(i) else float("nan")
+
+
+def window_mean(T, p, w):
+    m = (T >= w[0]) & (T <= w[1])
+    return float(np.mean(p[m])) if np.any(m) else float("nan")
+
+
+def nondim(cfg, probes, name):
+    H, g, rho = scales(cfg)
+    return probes["t"] * np.sqrt(g / H), probes[name] / (rho * g * H)
+
+
+def metrics(cfg, probes, sim):
+    out = {}
+    for name, k in SENSORS.items():
+        if name not in probes:
+            continue
+        T, p = nondim(cfg, probes, name)
+        r = refs(k)
+        ref = r.get("raw (one repetition)") or r.get("digitised")
+        out[f"impact_T_{name}"] = first_crossing(T, p, IMPACT_LEVEL)
+        out[f"level_{name}"] = window_mean(T, p, LEVEL_WINDOW)
+        out[f"peak_{name}"] = float(np.max(p))
+        if ref is not None:
+            Tr, pr = ref
+            out[f"impact_T_ref_{name}"] = first_crossing(Tr, pr, IMPACT_LEVEL)
+            out[f"impact_T_error_{name}"] = out[f"impact_T_{name}"] - out[f"impact_T_ref_{name}"]
+            out[f"level_ref_{name}"] = window_mean(Tr, pr, LEVEL_WINDOW)
+            out[f"level_error_{name}"] = (out[f"level_{name}"] - out[f"level_ref_{name}"]) / out[f"level_ref_{name}"]
+    return out
+
+
+def figures(run_dir, cfg, probes, sim, summary):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from pathlib import Path
+    names = [n for n in SENSORS if n in probes]
+    fig, axes = plt.subplots(len(names), 1, figsize=(7, 2.3 * len(names)), dpi=110, sharex=True, squeeze=False)
+    for ax, name in zip(axes[:, 0], names):
+        for label, (Tr, pr) in refs(SENSORS[name]).items():
+            if label.startswith("raw"):
+                ax.plot(Tr, pr, "-", color="0.6", lw=0.6, label=f"Lobovsky 2014 {label}")
+            else:
+                ax.plot(Tr, pr, "k.", ms=3, label=f"Lobovsky 2014 {label}")
+        T, p = nondim(cfg, probes, name)
+        ax.plot(T, p, "r-", lw=1.4, label="ISPH")
+        ax.axvspan(*LEVEL_WINDOW, color="y", alpha=0.15)
+        ax.set_ylabel(f"{name}: " + r"$p/\rho g H$")
+        ax.set_ylim(-0.2, 1.6)
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=7, loc="upper left")
+    axes[-1, 0].set_xlabel(r"$t\sqrt{g/H}$")
+    axes[-1, 0].set_xlim(0, 7)
+    fig.tight_layout()
+    path = Path(run_dir) / "lobovsky_pressure.png"
+    fig.savefig(path)
+    plt.close(fig)
+    return [path]

@@ -1,0 +1,75 @@
+"""Hydrostatic tank (the wall-treatment test of METHOD.md 2).
+
+Theory: p = rho |g| (H - y) at the probe height y, H the water depth; at rest the speed is 0.
+Metrics: ``p_bottom_error`` (relative, time-mean over the last 10 % of the run), ``p_bottom_theory``,
+``max_speed`` (largest fluid particle speed at the end) and ``max_speed_over_sqrt_gH``,
+``surface_rms`` (RMS height of the top particle layer about its mean, in dx), ``particles_lost``.
+"""
+import numpy as np
+
+
+def _water(cfg):
+    name, b = next(iter(cfg.fluids.items()))
+    return name, b
+
+
+def theory(cfg):
+    _, b = _water(cfg)
+    g = float(np.hypot(*cfg.gravity))
+    H = b.shape.box.max[1] - b.shape.box.min[1]
+    y = cfg.probes["p_bottom"].at[1] - b.shape.box.min[1]
+    return b.density * g * (H - y), g, H
+
+
+def metrics(cfg, probes, sim):
+    p_th, g, H = theory(cfg)
+    out = {"p_bottom_theory": p_th}
+    t = probes["t"]
+    p = probes["p_bottom"]
+    tail = t >= 0.9 * t[-1]
+    out["p_bottom_final"] = float(np.mean(p[tail]))
+    out["p_bottom_error"] = float(abs(out["p_bottom_final"] - p_th) / p_th)
+    if sim is not None and sim.fluid is not None:
+        fl = sim.particles()["fluid"]
+        speed = np.linalg.norm(fl["v"], axis=1)
+        out["max_speed"] = float(speed.max())
+        out["max_speed_over_sqrt_gH"] = float(speed.max() / np.sqrt(g * H))
+        x = fl["x"]
+        _, b = _water(cfg)
+        inside = ((x[:, 0] > b.shape.box.min[0] - 1e-9) & (x[:, 0] < b.shape.box.max[0] + 1e-9)
+                  & (x[:, 1] > b.shape.box.min[1] - 1e-9))
+        out["particles_lost"] = int(np.sum(~inside))
+        top = fl["cls"] == 2  # PClass.SURFACE
+        if np.any(top):
+            yt = x[top, 1]
+            out["surface_rms_dx"] = float(np.sqrt(np.mean((yt - yt.mean()) ** 2)) / cfg.dx)
+    return out
+
+
+def figures(run_dir, cfg, probes, sim, summary):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from pathlib import Path
+    from ..render import draw_particles
+    p_th, _, _ = theory(cfg)
+    paths = []
+    fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(11, 4), dpi=110)
+    parts = sim.particles()
+    ax0.set_xlim(cfg.domain.min[0], cfg.domain.max[0])
+    ax0.set_ylim(cfg.domain.min[1], cfg.domain.max[1])
+    draw_particles(ax0, parts, "pressure", cfg.dx, vmin=0.0, vmax=1.05 * p_th)
+    ax0.set_title(f"pressure at t = {sim.t:.2f} s")
+    ax1.plot(probes["t"], probes["p_bottom"], "r-", label="p_bottom (ISPH)")
+    ax1.axhline(p_th, color="k", ls="--", label=r"$\rho g (H - y)$")
+    ax1.axhspan(0.98 * p_th, 1.02 * p_th, color="0.85", label="2 % band")
+    ax1.set_xlabel("t [s]")
+    ax1.set_ylabel("p [Pa]")
+    ax1.legend(fontsize=8)
+    ax1.grid(alpha=0.3)
+    fig.tight_layout()
+    path = Path(run_dir) / "hydrostatic.png"
+    fig.savefig(path)
+    plt.close(fig)
+    paths.append(path)
+    return paths

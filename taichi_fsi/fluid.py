@@ -1,0 +1,733 @@
+"""ISPH fluid: projection step with a matrix-free PCG pressure solve (METHOD.md sections 1, 2).
+
+One particle set holds the fluid and the wall particles (later the solid particles, as a moving
+boundary), told apart by :class:`Kind`. One :class:`~taichi_fsi.neighbors.CellGrid` bins all of
+them; at each rebuild every state field is permuted into cell order (``oid`` keeps the original
+index, so snapshots come back in the layout's order).
+
+The step (``FluidSolver.step``), with r^n, u^n the state at the start:
+
+1. predict ``r* = r^n + dt u^n`` (fluid; walls stay), bin ``r*`` and permute          eq. [15]
+2. geometry at r*: ``div r``, Oger correction ``L_a`` (eqs. [13, 14]), particle classes, and
+   the intermediate velocity ``u* = u^n + dt (nu_eff lap u^n + g)`` (Morris, eq. [11]); with
+   Smagorinsky (eq. [3]) ``nu_t`` needs a velocity gradient first, so viscosity is a second pass
+3. PPE ``-lap P = -(rho/dt) div u*`` (eqs. [12, 17, 20]) with ``div u*`` from the corrected
+   gradient; solved by Jacobi-preconditioned CG, matrix-free (the operator is a neighbour loop),
+   warm-started from the last pressure
+4. free-surface blend (eq. [21]), see below
+5. correct ``u^{n+1} = u* - dt/rho grad P`` with the symmetric gradient (eqs. [8, 10, 18])
+6. advect ``r^{n+1} = r^n + dt (u^n + u^{n+1}) / 2`` (eq. [19])
+7. shifting hook (``cfg.shifting.scheme != "none"``: ``taichi_fsi.shifting``), METHOD.md 3
+
+Choices where METHOD.md leaves room (documented here, as it asks):
+
+* **Operator.** For unknown particles a, ``(A P)_a = sum_b w_ab (P_a - P_b) + s_a P_a`` with
+  ``w_ab = -2 V (r_ab . grad W_ab) / (r_ab^2 + eta^2) >= 0``, the negative of eq. [12] times rho.
+  With one constant particle volume V = dx^2, ``w_ab = w_ba``: a weighted graph Laplacian, and the
+  extra diagonal ``s_a >= 0`` keeps it symmetric positive definite once Dirichlet rows are removed.
+* **Free surface and blend.** ``div r < threshold`` (1.4): class SURFACE, P = 0, the unknown is
+  removed (its neighbours keep the edge on their diagonal). ``threshold <= div r < threshold +
+  blend_width``: class BLEND, solved like an interior particle, then its solved pressure is scaled
+  by ``alpha = 0.5 (1 - cos(pi (div r - threshold) / blend_width))``. Scaling *after* the solve
+  keeps the operator SPD (the paper scales the PPE row, which would break symmetry).
+* **Ghost extension at the surface** (``free_surface.ghost_extension``, on by default): an unknown
+  next to a SURFACE particle misses part of its kernel support; that part is taken as ghost
+  neighbours holding the linear extension through P = 0, ``P_ghost = -P_a``, i.e. ``s_a = 2 (w_full -
+  sum_b w_ab)`` (w_full: the lattice value). Without it the truncated Laplacian puts ~1.5 rho g dx
+  under the surface row instead of rho g dx and the surface rows are pushed apart.
+* **Walls.** Wall particles are unknowns of the same PPE (Shao & Lo / Koshizuka style). Their u*
+  is their prescribed velocity, so the velocity jump at the wall enters ``div u*``; that jump is the
+  discrete Neumann condition and gives the hydrostatic pressure. Wall particles with no fluid
+  neighbour are IDLE: out of the solve (no edges, not Dirichlet), P = 0. A wall particle whose fluid
+  neighbours are mostly free surface (kernel-weighted ``1 - alpha`` > 1/2) is *dry*: it stays in the
+  solve (it still stops fluid from entering the wall) but, from the next step on, it counts as air
+  in div r and in the correction matrix, so a fluid particle at the contact line is free surface.
+  Wall rows get ``s_a = boundary_regularization * sum_b w_ab``: a pocket of fluid against a wall
+  with no surface particle would otherwise make A singular (seen after the dam-break impact).
+  ``wall_pressure: adami`` re-extrapolates the wall pressure for the gradient (Adami et al. 2012);
+  it makes the still tank's floor row exact but lets the dam-break toe through the floor, so it is
+  off by default. Solid particles will join as moving boundary particles exactly like walls, with
+  their own velocity (``_boundary_velocity`` is the one place).
+* **Pressure gradient** (``pressure_gradient``, default ``hybrid``): the symmetric form (eqs. [8,
+  10]) in the bulk, where it conserves momentum and always pushes particles apart (nothing enters
+  a wall); the corrected difference form (eqs. [7, 13]) on SURFACE particles and their neighbours,
+  where the symmetric form's ``P_a sum_b grad W_ab`` term of a truncated support pushes particles
+  out of the surface (a still surface row falls at ~g/2 and the next row rises with it).
+* **Optional density invariance** (``density_invariance``, gamma, default 0): Asai et al. (2012)
+  add ``gamma rho (sigma - sigma0) / (sigma0 dt^2)`` to the source of interior rows.
+
+Known limit without particle shifting: at Courant numbers ~0.2 the contact line of a still tank
+(surface meeting a side wall) develops a growing sloshing within ~0.3 s; at 0.05 it stays bounded.
+
+Probes: ``pressure_at`` interpolates fluid and in-solve boundary pressure, Shepard-normalised by
+``max(sum V W, 0.5)`` so that a point outside the water reads ~0 instead of a far particle's value.
+"""
+import math
+from enum import IntEnum
+
+import numpy as np
+import taichi as ti
+
+from .neighbors import CellGrid
+from .sph_kernel import SUPPORT, grad_w, w
+
+
+class Kind(IntEnum):
+    """What a particle of the fluid solver's set is."""
+    FLUID = 0
+    WALL = 1
+    SOLID = 2  # coupling (later): solid particles as a moving boundary
+
+
+class PClass(IntEnum):
+    """Role of a particle in the pressure solve (snapshot ``cls``)."""
+    INTERIOR = 0  # fluid, full unknown
+    BLEND = 1  # fluid, unknown, solved pressure scaled by alpha (eq. [21])
+    SURFACE = 2  # fluid, Dirichlet P = 0
+    BOUNDARY = 3  # wall / solid in the solve
+    IDLE = 4  # wall / solid with no fluid neighbour: out of the solve, P = 0
+
+
+Geo = ti.types.struct(div_r=float, M=ti.types.matrix(2, 2, float), G=ti.types.matrix(2, 2, float),
+                      lap_u=ti.types.vector(2, float), sigma=float)
+Div = ti.types.struct(div=float, diag=float, bdir=float, n_surf=ti.i32)
+Sum = ti.types.struct(s=float, v=ti.types.vector(2, float))
+Grad = ti.types.struct(form=float, g=ti.types.vector(2, float), n=ti.types.vector(2, float), rmin=float, vb=ti.types.vector(2, float))
+Ext = ti.types.struct(pw=float, rw=ti.types.vector(2, float), ws=float)
+
+
+@ti.data_oriented
+class FluidSolver:
+    def __init__(self, cfg, fluid_layout, wall_layout, solid=None):
+        self.cfg = cfg
+        fs = cfg.fluid_solver
+        self.h = float(cfg.h)
+        self.dx = float(cfg.dx)
+        self.V = self.dx * self.dx
+        self.eta2 = (0.1 * self.h) ** 2
+        blocks = list(cfg.fluids.values())
+        rhos = {b.density for b in blocks}
+        if len(rhos) != 1:
+            raise ValueError(f"fluid blocks with different densities {sorted(rhos)}: one rho per scene")
+        self.rho = float(blocks[0].density)
+        self.nu = max(b.dynamic_viscosity / b.density for b in blocks)
+        self.g = ti.Vector([float(cfg.gravity[0]), float(cfg.gravity[1])])
+        self.gnorm = float(np.hypot(*cfg.gravity))
+        self.fs_threshold = float(fs.free_surface.threshold)
+        self.fs_width = float(fs.free_surface.blend_width)
+        self.correct = bool(fs.kernel_correction)
+        self.jacobi = fs.pcg.preconditioner == "jacobi"
+        self.turbulent = fs.turbulence.model == "smagorinsky"
+        self.smag = (fs.turbulence.z * self.h) ** 2
+        self.pcg_tol = float(fs.pcg.tol)
+        self.pcg_max = int(fs.pcg.max_iter)
+        self.warm = bool(fs.pcg.warm_start)
+        self.wall_extrapolate = fs.wall_pressure == "adami"
+        self.reg = float(fs.boundary_regularization)
+        self.contact = float(fs.contact_distance)
+        self.ghost = fs.free_surface.ghost_extension
+        self.w_full, self.sigma0 = _full_support_weight(self.h, self.dx, self.eta2)
+        self.gamma = float(fs.density_invariance)
+
+        self.grad_form = fs.pressure_gradient
+        self.solid = solid  # coupling hook: unused until solid particles join as Kind.SOLID
+        self.shift = None
+        if cfg.shifting.scheme != "none":
+            try:
+                from . import shifting
+            except ImportError as e:
+                raise NotImplementedError(
+                    f"shifting.scheme = {cfg.shifting.scheme!r}: taichi_fsi.shifting is not written yet; "
+                    f"set shifting: {{scheme: none}}") from e
+            self.shift = shifting.make(cfg, self)
+
+        self.n_fluid = int(fluid_layout.n)
+        self.n_wall = int(wall_layout.n)
+        self.n = self.n_fluid + self.n_wall
+        self.block_names = list(fluid_layout.names)
+        H = max(b.shape.box.max[1] - b.shape.box.min[1] for b in blocks)
+        self.u_floor = math.sqrt(2.0 * self.gnorm * H) if self.gnorm > 0 else 1e-3  # free-fall speed
+        self.u_max = 0.0
+        self.nu_t_max = 0.0
+        n = max(self.n, 1)
+        # integrated state (permuted into cell order at every rebuild)
+        self.x = ti.Vector.field(2, float, n)  # r^n
+        self.xs = ti.Vector.field(2, float, n)  # r*, where the step's operators are evaluated
+        self.v = ti.Vector.field(2, float, n)
+        self.p = ti.field(float, n)
+        self.kind = ti.field(ti.i32, n)
+        self.oid = ti.field(ti.i32, n)
+        self.blk = ti.field(ti.i32, n)
+        self.vb = ti.Vector.field(2, float, n)  # prescribed boundary velocity
+        self.wet = ti.field(ti.i32, n)  # boundary particle below the free surface (last step's verdict)
+        self._state = [self.x, self.xs, self.v, self.p, self.kind, self.oid, self.blk, self.vb, self.wet]
+        # per-step scratch (recomputed every step, never permuted)
+        self.us = ti.Vector.field(2, float, n)
+        self.div_r = ti.field(float, n)
+        self.L = ti.Matrix.field(2, 2, float, n)
+        self.cls = ti.field(ti.i32, n)
+        self.nu_t = ti.field(float, n)
+        self.b = ti.field(float, n)
+        self.diag = ti.field(float, n)
+        self.near_fs = ti.field(ti.i32, n)  # free-surface particle or a neighbour of one
+        self.sigma = ti.field(float, n)  # kernel sum sum_b V W_ab (fluid + wet boundary)
+        self.dshift = ti.field(float, n)  # diagonal terms beyond the neighbour sum (see _divergence)
+        self.r = ti.field(float, n)
+        self.z = ti.field(float, n)
+        self.q = ti.field(float, n)
+        self.d = ti.field(float, n)  # CG direction
+        self.dn = ti.field(float, n)  # next direction (written by _apply, copied back by _cg_update)
+        self.red = ti.field(float, 4)  # reductions: 0 d.q, 1 r.z, 2 r.r, 3 b.b
+        self.stat = ti.field(float, 3)  # 0 u_max, 1 nu_t max, 2 count of non-finite
+        self.bad = ti.field(ti.i32, ())
+        lo, hi = cfg.domain.min, cfg.domain.max
+        self.grid = CellGrid(lo, hi, SUPPORT * self.h, n)
+        self._probe_cache = {}
+        self._init_state(fluid_layout, wall_layout)
+        self.last_stats = {"pcg_iters": 0, "pcg_converged": True, "pcg_residual": 0.0}
+
+    # ---- set-up ---------------------------------------------------------------------------------
+    def _init_state(self, fl, wl):
+        cfg = self.cfg
+        x = np.concatenate([fl.x, wl.x]).reshape(-1, 2)
+        kind = np.concatenate([np.full(fl.n, int(Kind.FLUID)), np.full(wl.n, int(Kind.WALL))]).astype(np.int32)
+        blk = np.concatenate([fl.block, wl.block]).astype(np.int32)
+        vb = np.zeros((self.n, 2))
+        if wl.n:
+            vb[fl.n:] = wl.extra["velocity"]
+        p = np.zeros(self.n)
+        tops = [b.shape.box.max[1] for b in cfg.fluids.values()]
+        for i, b in enumerate(cfg.fluids.values()):
+            if b.initial_pressure == "hydrostatic":
+                m = np.flatnonzero(fl.block == i)
+                p[m] = self.rho * self.gnorm * (b.shape.box.max[1] - fl.x[m, 1])
+        if wl.n and any(b.initial_pressure == "hydrostatic" for b in cfg.fluids.values()):
+            p[fl.n:] = self.rho * self.gnorm * np.clip(max(tops) - wl.x[:, 1], 0.0, None)
+        self.x.from_numpy(_pad(x, self.x.shape[0]))
+        self.xs.from_numpy(_pad(x, self.x.shape[0]))
+        self.v.from_numpy(_pad(vb.copy(), self.x.shape[0]))
+        self.p.from_numpy(_pad(p, self.x.shape[0]))
+        self.kind.from_numpy(_pad(kind, self.x.shape[0]))
+        self.oid.from_numpy(_pad(np.arange(self.n, dtype=np.int32), self.x.shape[0]))
+        self.blk.from_numpy(_pad(blk, self.x.shape[0]))
+        self.vb.from_numpy(_pad(vb, self.x.shape[0]))
+        self.wet.from_numpy(_pad((kind != int(Kind.FLUID)).astype(np.int32), self.x.shape[0]))
+        if self.n:
+            self._rebuild()
+            for _ in range(2):  # classes and div r for the first snapshot (twice: dry walls settle)
+                self._geometry(0.0)
+                self._classify_boundary()
+
+    def describe(self) -> dict:
+        """Derived quantities of the scene (printed at build by the CLI)."""
+        return {"h": self.h, "dx": self.dx, "n_fluid": self.n_fluid, "n_wall": self.n_wall,
+                "u_floor": self.u_floor, "dt_initial": self.max_dt(), "rho": self.rho, "nu": self.nu}
+
+    # ---- neighbour tasks (pair terms) -----------------------------------------------------------
+    @ti.func
+    def _boundary_velocity(self, j):
+        """Velocity a boundary particle j shows the fluid (walls: prescribed; solid: later its own)."""
+        return self.vb[j]
+
+    @ti.func
+    def _pair_geo(self, i, j, acc: ti.template()):
+        rab = self.xs[i] - self.xs[j]
+        r2 = rab.norm_sqr()
+        if j != i and r2 < (SUPPORT * self.h) ** 2:
+            gw = grad_w(rab, self.h)
+            if self.kind[j] == Kind.FLUID or self.wet[j] != 0:  # dry boundary particles count as air
+                acc.div_r += -self.V * rab.dot(gw)  # div r, eq. [21]
+                acc.M += -self.V * rab.outer_product(gw)  # eq. [14]
+                acc.sigma += self.V * w(ti.sqrt(r2), self.h)
+            vj = self.v[j]
+            if self.kind[j] != Kind.FLUID:
+                vj = self._boundary_velocity(j)
+            acc.G += self.V * (vj - self.v[i]).outer_product(gw)
+            if ti.static(not self.turbulent):  # Morris viscosity, eq. [11]
+                acc.lap_u += self.V * 2.0 * self.nu * rab.dot(gw) / (r2 + self.eta2) * (self.v[i] - vj)
+
+    @ti.func
+    def _alpha(self, div_r):
+        """Free-surface blend coefficient of eq. [21]: 0 below the threshold, 1 above the band."""
+        s = ti.min(ti.max((div_r - self.fs_threshold) / ti.max(self.fs_width, 1e-12), 0.0), 1.0)
+        return 0.5 * (1.0 - ti.cos(math.pi * s))
+
+    @ti.func
+    def _pair_wet(self, i, j, acc: ti.template()):
+        # acc.v = (sum_f W, sum_f (1 - alpha_f) W) over fluid neighbours f
+        rab = self.xs[i] - self.xs[j]
+        r = rab.norm()
+        if self.kind[j] == Kind.FLUID and r < SUPPORT * self.h:
+            wk = w(r, self.h)
+            a = 0.0
+            if self.cls[j] != PClass.SURFACE:
+                a = self._alpha(self.div_r[j])
+            acc.v += ti.Vector([wk, (1.0 - a) * wk])
+
+    @ti.func
+    def _pair_visc(self, i, j, acc: ti.template()):
+        rab = self.xs[i] - self.xs[j]
+        r2 = rab.norm_sqr()
+        if j != i and r2 < (SUPPORT * self.h) ** 2:
+            gw = grad_w(rab, self.h)
+            vj = self.v[j]
+            nu_t = self.nu_t[j]
+            if self.kind[j] != Kind.FLUID:
+                vj = self._boundary_velocity(j)
+                nu_t = self.nu_t[i]
+            nu_eff = self.nu + 0.5 * (self.nu_t[i] + nu_t)
+            acc.v += self.V * 2.0 * nu_eff * rab.dot(gw) / (r2 + self.eta2) * (self.v[i] - vj)
+
+    @ti.func
+    def _pair_div(self, i, j, acc: ti.template()):
+        rab = self.xs[i] - self.xs[j]
+        r2 = rab.norm_sqr()
+        if j != i and r2 < (SUPPORT * self.h) ** 2:
+            gw = grad_w(rab, self.h)
+            gc = self.L[i] @ gw if ti.static(self.correct) else gw
+            acc.div += self.V * (self.us[j] - self.us[i]).dot(gc)  # eq. [17], corrected
+            cj = self.cls[j]
+            if cj != PClass.IDLE:
+                wab = -2.0 * self.V * rab.dot(gw) / (r2 + self.eta2)
+                acc.diag += wab
+                if cj == PClass.SURFACE:
+                    acc.bdir += wab * self.p[j]  # Dirichlet value (0 in a run; tests set others)
+                    acc.n_surf += 1
+
+    @ti.func
+    def _pair_apply(self, i, j, acc: ti.template()):
+        # acc.s += w_ab (dn_a - dn_b), dn = z + beta d (the CG direction update, fused); acc.v = (dn_a, beta)
+        rab = self.xs[i] - self.xs[j]
+        r2 = rab.norm_sqr()
+        cj = self.cls[j]
+        if j != i and r2 < (SUPPORT * self.h) ** 2 and cj != PClass.IDLE:
+            dj = 0.0
+            if cj != PClass.SURFACE:
+                dj = self.z[j] + acc.v[1] * self.d[j]
+            wab = -2.0 * self.V * rab.dot(grad_w(rab, self.h)) / (r2 + self.eta2)
+            acc.s += wab * (acc.v[0] - dj)
+
+    @ti.func
+    def _pair_wallp(self, i, j, acc: ti.template()):
+        rab = self.xs[i] - self.xs[j]
+        r = rab.norm()
+        if self.kind[j] == Kind.FLUID and r < SUPPORT * self.h:
+            wk = w(r, self.h)
+            acc.pw += wk * self.p[j]
+            acc.rw += wk * rab
+            acc.ws += wk
+
+    @ti.func
+    def _pair_gradp(self, i, j, acc: ti.template()):
+        rab = self.xs[i] - self.xs[j]
+        r2 = rab.norm_sqr()
+        if j != i and r2 < (SUPPORT * self.h) ** 2:
+            gw = grad_w(rab, self.h)
+            if acc.form > 0.5:  # corrected difference form, eqs. [7, 13]: exact for linear P, blind to truncation
+                if self.kind[j] == Kind.FLUID or self.wet[j] != 0:  # the support L was built on
+                    acc.g += self.V * (self.p[j] - self.p[i]) * (self.L[i] @ gw)
+            else:  # symmetric form, eqs. [8, 10]: momentum-conserving, always repulsive for P > 0
+                acc.g += self.V * (self.p[i] + self.p[j]) * gw
+            if self.kind[j] != Kind.FLUID and r2 < acc.rmin * acc.rmin:  # nearest boundary particle
+                r = ti.sqrt(r2)
+                acc.rmin = r
+                acc.n = -rab / r
+                acc.vb = self._boundary_velocity(j)
+
+    # ---- kernels --------------------------------------------------------------------------------
+    @ti.kernel
+    def _predict(self, dt: float):
+        for i in range(self.n):
+            if self.kind[i] == Kind.FLUID:
+                self.xs[i] = self.x[i] + dt * self.v[i]  # eq. [15]
+            else:
+                self.xs[i] = self.x[i]
+
+    @ti.kernel
+    def _geometry(self, dt: float):
+        """div r, correction matrix, classes, velocity gradient (nu_t) and, laminar, u*."""
+        self.stat[1] = 0.0
+        for i in range(self.n):
+            acc = Geo(div_r=0.0, M=ti.Matrix.zero(float, 2, 2), G=ti.Matrix.zero(float, 2, 2),
+                      lap_u=ti.Vector.zero(float, 2), sigma=self.V * w(0.0, self.h))
+            self.grid.for_each_neighbor(i, self.xs[i], self._pair_geo, acc)
+            self.div_r[i] = acc.div_r
+            self.sigma[i] = acc.sigma
+            Lm = ti.Matrix.identity(float, 2)
+            if ti.static(self.correct):
+                det = acc.M.determinant()
+                if ti.abs(det) > 0.1:  # near-singular (sparse / splashed): identity
+                    Lm = acc.M.inverse()
+            self.L[i] = Lm
+            if self.kind[i] == Kind.FLUID:
+                c = PClass.INTERIOR
+                if acc.div_r < self.fs_threshold:
+                    c = PClass.SURFACE
+                elif acc.div_r < self.fs_threshold + self.fs_width:
+                    c = PClass.BLEND
+                self.cls[i] = c
+                if ti.static(self.turbulent):  # Smagorinsky, eq. [3]
+                    G = acc.G @ Lm.transpose()
+                    S = 0.5 * (G + G.transpose())
+                    nt = self.smag * ti.sqrt(2.0 * (S * S).sum())
+                    self.nu_t[i] = nt
+                    ti.atomic_max(self.stat[1], nt)
+                else:
+                    self.us[i] = self.v[i] + dt * (acc.lap_u + self.g)  # eq. [16]
+            else:
+                self.nu_t[i] = 0.0
+                self.us[i] = self._boundary_velocity(i)
+
+    @ti.kernel
+    def _classify_boundary(self):
+        """Boundary classes: IDLE without a fluid neighbour, else BOUNDARY (in the solve). A boundary
+        particle is *dry* when the kernel-weighted surface fraction (1 - alpha) of its fluid
+        neighbours exceeds one half (at or above the water line): next step it does not count in
+        the fluid's div r, so a fluid particle at a wall's contact line is detected as free surface."""
+        for i in range(self.n):
+            if self.kind[i] != Kind.FLUID:
+                acc = Sum(s=0.0, v=ti.Vector.zero(float, 2))
+                self.grid.for_each_neighbor(i, self.xs[i], self._pair_wet, acc)
+                self.cls[i] = PClass.BOUNDARY if acc.v[0] > 0.0 else PClass.IDLE
+                self.wet[i] = 1 if acc.v[1] <= 0.5 * acc.v[0] else 0
+
+    @ti.kernel
+    def _viscosity(self, dt: float):
+        for i in range(self.n):
+            if self.kind[i] == Kind.FLUID:
+                acc = Sum(s=0.0, v=ti.Vector.zero(float, 2))
+                self.grid.for_each_neighbor(i, self.xs[i], self._pair_visc, acc)
+                self.us[i] = self.v[i] + dt * (acc.v + self.g)
+
+    @ti.kernel
+    def _divergence(self, dt: float):
+        """Right-hand side b = -(rho/dt) div u* (+ Dirichlet values) and the Jacobi diagonal."""
+        self.red[3] = 0.0
+        for i in range(self.n):
+            c = self.cls[i]
+            self.near_fs[i] = 1 if c == PClass.SURFACE else 0
+            if c == PClass.SURFACE or c == PClass.IDLE:
+                self.b[i] = 0.0
+                self.diag[i] = 1.0
+            else:
+                acc = Div(div=0.0, diag=0.0, bdir=0.0, n_surf=0)
+                self.grid.for_each_neighbor(i, self.xs[i], self._pair_div, acc)
+                bi = -self.rho / dt * acc.div + acc.bdir
+                extra = 0.0
+                if c == PClass.BOUNDARY:
+                    extra = self.reg * acc.diag  # weak pin: no Dirichlet-free (singular) component
+                if ti.static(self.gamma > 0.0):
+                    if c == PClass.INTERIOR and acc.n_surf == 0:
+                        # relaxed density invariance (Asai et al. 2012): compressed -> more pressure
+                        bi += self.gamma * self.rho * (self.sigma[i] - self.sigma0) / (self.sigma0 * dt * dt)
+                if ti.static(self.ghost):
+                    if c != PClass.BOUNDARY and acc.n_surf > 0:
+                        # missing support next to the free surface: ghost neighbours carrying the
+                        # linear extension through P = 0 at the surface particles, P_ghost = -P_a
+                        extra = 2.0 * ti.max(self.w_full - acc.diag, 0.0)
+                self.b[i] = bi
+                self.dshift[i] = extra
+                if acc.n_surf > 0:
+                    self.near_fs[i] = 1
+                self.diag[i] = ti.max(acc.diag + extra, 1e-30)
+                self.red[3] += self.b[i] ** 2
+
+    @ti.func
+    def _unknown(self, i):
+        c = self.cls[i]
+        return c != PClass.SURFACE and c != PClass.IDLE
+
+    @ti.kernel
+    def _apply(self, beta: float):
+        """dn = z + beta d on unknowns; q = A dn; red[0] = dn . q (matrix-free, eq. [12])."""
+        self.red[0] = 0.0
+        for i in range(self.n):
+            if self._unknown(i):
+                di = self.z[i] + beta * self.d[i]
+                self.dn[i] = di
+                acc = Sum(s=0.0, v=ti.Vector([di, beta]))
+                self.grid.for_each_neighbor(i, self.xs[i], self._pair_apply, acc)
+                acc.s += self.dshift[i] * di
+                self.q[i] = acc.s
+                self.red[0] += di * acc.s
+            else:
+                self.dn[i] = 0.0
+                self.q[i] = 0.0
+
+    @ti.kernel
+    def _residual0(self):
+        """r = b - q (q = A p0), z = M^-1 r; red[1] = r.z, red[2] = r.r."""
+        self.red[1] = 0.0
+        self.red[2] = 0.0
+        for i in range(self.n):
+            if self._unknown(i):
+                ri = self.b[i] - self.q[i]
+                self.r[i] = ri
+                zi = ri / self.diag[i] if ti.static(self.jacobi) else ri
+                self.z[i] = zi
+                self.red[1] += ri * zi
+                self.red[2] += ri * ri
+            else:
+                self.r[i] = 0.0
+                self.z[i] = 0.0
+
+    @ti.kernel
+    def _cg_update(self, alpha: float):
+        self.red[1] = 0.0
+        self.red[2] = 0.0
+        for i in range(self.n):
+            if self._unknown(i):
+                dn = self.dn[i]
+                self.d[i] = dn
+                self.p[i] += alpha * dn
+                ri = self.r[i] - alpha * self.q[i]
+                self.r[i] = ri
+                zi = ri / self.diag[i] if ti.static(self.jacobi) else ri
+                self.z[i] = zi
+                self.red[1] += ri * zi
+                self.red[2] += ri * ri
+
+    @ti.kernel
+    def _finish_pressure(self):
+        for i in range(self.n):
+            c = self.cls[i]
+            if c == PClass.BLEND:  # eq. [21], applied to the solved pressure (keeps A SPD)
+                self.p[i] *= self._alpha(self.div_r[i])
+            elif c == PClass.SURFACE or c == PClass.IDLE:
+                self.p[i] = 0.0
+
+    @ti.kernel
+    def _boundary_pressure(self):
+        """Boundary pressure seen by the fluid's gradient: Adami et al. (2012) extrapolation
+        P_w = (sum_f P_f W_wf + rho (g - a_w) . sum_f (r_w - r_f) W_wf) / sum_f W_wf (a_w = 0 for walls)."""
+        for i in range(self.n):
+            if self.cls[i] == PClass.BOUNDARY:
+                acc = Ext(pw=0.0, rw=ti.Vector.zero(float, 2), ws=0.0)
+                self.grid.for_each_neighbor(i, self.xs[i], self._pair_wallp, acc)
+                if acc.ws > 0.0:
+                    # clamped at 0: above the water line the extrapolation would suck the fluid up
+                    # never below the solved value: the solve's wall pressure is what stops a
+                    # particle at the contact line from entering the wall
+                    self.p[i] = ti.max((acc.pw + self.rho * self.g.dot(acc.rw)) / acc.ws, self.p[i], 0.0)
+
+    @ti.kernel
+    def _correct_advect(self, dt: float):
+        self.stat[0] = 0.0
+        for i in range(self.n):
+            if self.kind[i] == Kind.FLUID:
+                form = 0.0  # 1: corrected difference, 0: symmetric
+                if ti.static(self.grad_form == "corrected_difference"):
+                    form = 1.0
+                elif ti.static(self.grad_form == "hybrid"):
+                    if self.near_fs[i] != 0:
+                        form = 1.0
+                acc = Grad(form=form, g=ti.Vector.zero(float, 2), n=ti.Vector.zero(float, 2),
+                           rmin=self.contact * self.dx, vb=ti.Vector.zero(float, 2))
+                self.grid.for_each_neighbor(i, self.xs[i], self._pair_gradp, acc)
+                vn = self.us[i] - dt / self.rho * acc.g  # eq. [18]
+                if acc.rmin < self.contact * self.dx:
+                    # closer than contact_distance to a boundary particle and approaching it: the
+                    # approaching normal component is removed (a kinematic no-penetration guard)
+                    un = (vn - acc.vb).dot(acc.n)
+                    if un > 0.0:
+                        vn -= un * acc.n
+                self.x[i] += 0.5 * dt * (self.v[i] + vn)  # eq. [19]
+                self.v[i] = vn
+                ti.atomic_max(self.stat[0], vn.norm())
+
+    @ti.kernel
+    def _nonfinite(self) -> ti.i32:
+        self.bad[None] = -1
+        for i in range(self.n):
+            ok = True
+            for k in ti.static(range(2)):
+                if not (ti.abs(self.v[i][k]) < 1e30 and ti.abs(self.x[i][k]) < 1e30):
+                    ok = False
+            if not (ti.abs(self.p[i]) < 1e30):
+                ok = False
+            if not ok:
+                ti.atomic_max(self.bad[None], i)
+        return self.bad[None]
+
+    @ti.kernel
+    def _front(self, block: ti.i32) -> float:
+        m = -1e30
+        for i in range(self.n):
+            if self.kind[i] == Kind.FLUID and (block < 0 or self.blk[i] == block):
+                ti.atomic_max(m, self.x[i][0])
+        return m
+
+    @ti.kernel
+    def _interp(self, pts: ti.template(), out: ti.template(), wsum: ti.template(), k: ti.i32):
+        for m in range(k):
+            out[m] = 0.0
+            wsum[m] = 0.0
+        for m, i in ti.ndrange(k, self.n):
+            c = self.cls[i]
+            if self.kind[i] == Kind.FLUID or c == PClass.BOUNDARY:
+                r = (pts[m] - self.x[i]).norm()
+                if r < SUPPORT * self.h:
+                    wk = self.V * w(r, self.h)
+                    out[m] += wk * self.p[i]
+                    wsum[m] += wk
+
+    # ---- the step -------------------------------------------------------------------------------
+    def _rebuild(self):
+        self.grid.build(self.xs, self.n)
+        self.grid.permute(self._state, self.n)
+
+    def solve_pressure(self):
+        """Jacobi-PCG on A p = b over the unknowns, warm-started from p. Returns (iters, rel_res, ok)."""
+        if not self.warm:
+            self._zero_unknowns()
+        self._copy(self.p, self.z)
+        self._apply(0.0)  # q = A p0 (d is irrelevant with beta = 0)
+        self._residual0()
+        bb = float(self.red[3])
+        rz, rr = float(self.red[1]), float(self.red[2])
+        bnorm = math.sqrt(bb)
+        if bnorm == 0.0:
+            bnorm = 1.0
+        tol = self.pcg_tol
+        it = 0
+        beta = 0.0
+        rel = math.sqrt(rr) / bnorm
+        while rel > tol and it < self.pcg_max:
+            self._apply(beta)
+            dq = float(self.red[0])
+            if dq <= 0.0:  # not SPD on this subspace (should not happen): stop, report
+                break
+            self._cg_update(rz / dq)
+            rz_new, rr = float(self.red[1]), float(self.red[2])
+            it += 1
+            rel = math.sqrt(rr) / bnorm
+            beta = rz_new / rz if rz != 0.0 else 0.0
+            rz = rz_new
+        return it, rel, rel <= tol
+
+    @ti.kernel
+    def _copy(self, src: ti.template(), dst: ti.template()):
+        for i in range(self.n):
+            dst[i] = src[i]
+
+    @ti.kernel
+    def _zero_unknowns(self):
+        for i in range(self.n):
+            self.p[i] = 0.0
+
+    def step(self, dt: float) -> dict:
+        import time
+        tm = {}
+        t0 = time.perf_counter()
+        self._predict(dt)  # 1. r* = r^n + dt u^n
+        self._rebuild()  # bin r*, permute the state into cell order
+        t1 = time.perf_counter()
+        self._geometry(dt)  # 2. div r, L, classes, (laminar) u*
+        self._classify_boundary()  # 2b. dry boundary particles: P = 0
+        if self.turbulent:
+            self._viscosity(dt)  # 2c. u* with nu + nu_t
+        self._divergence(dt)  # 3. b = -(rho/dt) div u*, Jacobi diagonal
+        t2 = time.perf_counter()
+        iters, rel, ok = self.solve_pressure()  # 3. PCG
+        self._finish_pressure()  # 4. free-surface blend
+        if self.wall_extrapolate:
+            self._boundary_pressure()  # boundary pressure for the gradient (see the module docstring)
+        t3 = time.perf_counter()
+        self._correct_advect(dt)  # 5-6. u^{n+1}, r^{n+1}
+        if self.shift is not None:
+            self.shift.apply(dt)  # 7. particle shifting (METHOD.md 3)
+        ti.sync()
+        t4 = time.perf_counter()
+        self.u_max = float(self.stat[0])
+        if self.turbulent:
+            self.nu_t_max = float(self.stat[1])
+        tm = {"fluid_rebuild": t1 - t0, "fluid_prepare": t2 - t1, "fluid_pcg": t3 - t2,
+              "fluid_correct": t4 - t3}
+        self.last_stats = {"pcg_iters": iters, "pcg_converged": ok, "pcg_residual": rel, "timers": tm}
+        return self.last_stats
+
+    def after_solid_advance(self):
+        """Coupling hook (METHOD.md 5): no-op without a solid."""
+        return None
+
+    # ---- queries --------------------------------------------------------------------------------
+    def max_dt(self) -> float:
+        cfg = self.cfg
+        u = max(self.u_max, self.u_floor)
+        dt = cfg.time.cfl * self.h / u
+        nu = self.nu + self.nu_t_max
+        if nu > 0:
+            dt = min(dt, cfg.time.viscous_cfl * self.h ** 2 / nu)
+        if cfg.time.dt_max is not None:
+            dt = min(dt, cfg.time.dt_max)
+        return dt
+
+    def health(self):
+        bad = self._nonfinite()
+        if bad >= 0:
+            o = int(self.oid[bad])
+            what = "fluid" if int(self.kind[bad]) == Kind.FLUID else "wall"
+            return f"non-finite state of {what} particle {o} (x = {self.x[bad]}, p = {self.p[bad]})"
+        return None
+
+    def front(self, block=None) -> float:
+        b = -1 if block is None else self.block_names.index(block)
+        return float(self._front(b))
+
+    def pressure_at(self, points) -> np.ndarray:
+        pts = np.asarray(points, float).reshape(-1, 2)
+        k = len(pts)
+        if k == 0:
+            return np.zeros(0)
+        if k not in self._probe_cache:
+            self._probe_cache[k] = (ti.Vector.field(2, float, k), ti.field(float, k), ti.field(float, k))
+        fp, fo, fw = self._probe_cache[k]
+        fp.from_numpy(pts)
+        self._interp(fp, fo, fw, k)
+        return fo.to_numpy() / np.maximum(fw.to_numpy(), 0.5)
+
+    def _ordered(self):
+        oid = self.oid.to_numpy()[:self.n]
+        inv = np.empty(self.n, np.int64)
+        inv[oid] = np.arange(self.n)
+        return inv
+
+    def snapshot(self) -> dict:
+        inv = self._ordered()
+        x = self.x.to_numpy()[:self.n][inv]
+        p = self.p.to_numpy()[:self.n][inv]
+        f, wl = slice(0, self.n_fluid), slice(self.n_fluid, self.n)
+        return {"fluid": {"x": x[f], "v": self.v.to_numpy()[:self.n][inv][f], "p": p[f],
+                          "cls": self.cls.to_numpy()[:self.n][inv][f],
+                          "div_r": self.div_r.to_numpy()[:self.n][inv][f]},
+                "wall": {"x": x[wl], "p": p[wl]}}
+
+    # ---- test helpers (operator level) ----------------------------------------------------------
+    def apply_operator(self, values: np.ndarray) -> np.ndarray:
+        """A x for x given per particle in the solver's current (cell) order; zero off the unknowns."""
+        self.z.from_numpy(_pad(np.asarray(values, float), self.z.shape[0]))
+        self._apply(0.0)
+        return self.q.to_numpy()[:self.n]
+
+
+def _full_support_weight(h, dx, eta2):
+    """Over a full square lattice of spacing dx: sum_b w_ab (the PPE diagonal of an interior
+    particle) and the kernel sum sum_b V W_ab (self included), the rest state of sigma."""
+    m = int(np.ceil(SUPPORT * h / dx)) + 1
+    i, j = np.meshgrid(np.arange(-m, m + 1), np.arange(-m, m + 1))
+    r = np.hypot(i, j).ravel() * dx
+    r = r[(r > 0) & (r < SUPPORT * h)]
+    q = r / h
+    a = 15.0 / (7.0 * math.pi * h * h)
+    dw = np.where(q < 1.0, a * (-2.0 * q + 1.5 * q * q) / h, -0.5 * a * (2.0 - q) ** 2 / h)
+    wk = np.where(q < 1.0, a * (2.0 / 3.0 - q * q + 0.5 * q ** 3), a * (2.0 - q) ** 3 / 6.0)
+    return float(np.sum(-2.0 * dx * dx * r * dw / (r * r + eta2))), float(dx * dx * (np.sum(wk) + a * 2.0 / 3.0))
+
+
+def _pad(a, n):
+    a = np.asarray(a)
+    if len(a) == n:
+        return a
+    out = np.zeros((n,) + a.shape[1:], a.dtype)
+    out[:len(a)] = a
+    return out
