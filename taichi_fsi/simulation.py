@@ -270,6 +270,8 @@ class Simulation:
             out.update(self.fluid.snapshot())
         if self.solid is not None:
             out["solid"] = self.solid.snapshot()
+            if "solid_boundary" in out:  # the fluid pressure the solid particles carry
+                out["solid"]["p"] = out.pop("solid_boundary")["p"]
         if self.fluid is None:
             wl = wall_layout(self.cfg)
             if wl.n:

@@ -1,0 +1,109 @@
+"""Fluid-structure coupling (METHOD.md section 5, eqs. [46-48]).
+
+The solid particles also live in the fluid solver's particle set, as ``Kind.SOLID`` boundary
+particles (their ``oid - solid_offset`` is the index in the SolidSolver). Per fluid step:
+
+1. ``sync_in``: copy the solid's current positions ``X0 + U`` and velocities into the fluid set.
+   The fluid step sees them as a moving wall: their velocity enters ``div u*`` and the viscous
+   term, and they are unknowns of the pressure Poisson equation exactly like wall particles.
+2. (fluid projection step, in FluidSolver.step)
+3. ``load``: after the PPE, the pressure load on each solid particle s (eq. [47])
+       a_(F->S),s = -(1/rho_s) sum_k V_k (p_s + p_k) grad W_sk,   k in fluid U solid neighbours,
+   written into ``solid.f_fluid`` and held over the solid sub-steps (multi-rate stepping, eq. [48]).
+   The fluid particle i receives ``-(1/rho) V (p_i + p_s) grad W_is`` from each solid neighbour in
+   its own symmetric pressure gradient, so the pair forces are equal and opposite
+   (m_i = rho V, m_s = rho_s V): the momentum exchange balances to rounding (normal stress
+   continuity, eq. [46]). Solid-solid pair terms cancel in the net force on a body.
+
+   Added mass. This loosely coupled (staggered) scheme is unstable for a light body: the PPE
+   answers the solid's velocity with a pressure impulse of the water's added mass m_a, so a body
+   with m_a / m_s > 2 (the rubber gate: ~5) overshoots by that factor every fluid step. The load is
+   therefore under-relaxed in time, ``f_fluid = omega a_new + (1 - omega) f_fluid`` (scene key
+   ``coupling.relaxation``; a one-mode model is stable for omega < 4 / (2 + m_a/m_s)). The filter
+   has unit gain at steady state, so the impulse given to the solid over a few steps equals the
+   fluid's; it lags the load by ~ dt_F / omega (under a millisecond in the benchmarks).
+
+``exchange()`` returns the net force the fluid exerts on the solids and the net force the solids
+exert on the fluid (pair sums from the same pressures), for the coupling test.
+"""
+import taichi as ti
+
+from .sph_kernel import SUPPORT, grad_w
+
+
+@ti.data_oriented
+class Coupling:
+    def __init__(self, fluid, solid, kind_fluid, kind_solid, idle_class, relaxation=1.0):
+        self.omega = float(relaxation)
+        self.f = fluid
+        self.s = solid
+        self.KF = int(kind_fluid)
+        self.KS = int(kind_solid)
+        self.IDLE = int(idle_class)
+        self.offset = int(fluid.solid_offset)
+        self.net = ti.Vector.field(2, float, 2)  # 0: fluid -> solid, 1: solid -> fluid
+
+    @ti.kernel
+    def sync_in(self):
+        f, s = self.f, self.s
+        for i in range(f.n):
+            if f.kind[i] == self.KS:
+                k = f.oid[i] - self.offset
+                xk = s.X0[k] + s.u[k]
+                f.x[i] = xk
+                f.xs[i] = xk
+                f.v[i] = s.v[k]
+                f.vb[i] = s.v[k]
+
+    @ti.func
+    def _pair_load(self, i, j, acc: ti.template()):
+        f = self.f
+        rab = f.xs[i] - f.xs[j]
+        if j != i and rab.norm_sqr() < (SUPPORT * f.h) ** 2 and (f.kind[j] == self.KF or f.kind[j] == self.KS):
+            acc += f.V * (f.p[i] + f.p[j]) * grad_w(rab, f.h)  # eq. [47]
+
+    @ti.kernel
+    def load(self):
+        """Pressure acceleration on every solid particle, into solid.f_fluid (eq. [47])."""
+        f, s = self.f, self.s
+        for i in range(f.n):
+            if f.kind[i] == self.KS:
+                k = f.oid[i] - self.offset
+                acc = ti.Vector.zero(float, 2)
+                if f.cls[i] != self.IDLE:
+                    f.grid.for_each_neighbor(i, f.xs[i], self._pair_load, acc)
+                rho_s = s.rho0[s.block[k]]
+                a = -acc / rho_s
+                if s.clamped[k]:
+                    a = ti.Vector.zero(float, 2)
+                s.f_fluid[k] = self.omega * a + (1.0 - self.omega) * s.f_fluid[k]
+
+    @ti.func
+    def _pair_cross(self, i, j, acc: ti.template()):
+        f = self.f
+        rab = f.xs[i] - f.xs[j]
+        if j != i and rab.norm_sqr() < (SUPPORT * f.h) ** 2:
+            if (f.kind[i] == self.KS and f.kind[j] == self.KF) or (f.kind[i] == self.KF and f.kind[j] == self.KS):
+                acc += f.V * (f.p[i] + f.p[j]) * grad_w(rab, f.h)
+
+    @ti.kernel
+    def _exchange(self):
+        f = self.f
+        self.net[0] = ti.Vector.zero(float, 2)
+        self.net[1] = ti.Vector.zero(float, 2)
+        for i in range(f.n):
+            if f.kind[i] == self.KS or f.kind[i] == self.KF:
+                acc = ti.Vector.zero(float, 2)
+                f.grid.for_each_neighbor(i, f.xs[i], self._pair_cross, acc)
+                force = -f.V * acc  # m_a * (-(1/rho_a) acc) with m_a = rho_a V
+                if f.kind[i] == self.KS:
+                    self.net[0] += force
+                else:
+                    self.net[1] += force
+
+    def exchange(self):
+        """(net force fluid -> solids, net force solids -> fluid) per unit depth [N/m], from the
+        pressures of the last solve."""
+        self._exchange()
+        n = self.net.to_numpy()
+        return n[0], n[1]
