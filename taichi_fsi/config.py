@@ -155,6 +155,10 @@ class Material:
     poisson: float = req("Poisson ratio nu", "", poisson_range)
     youngs_modulus: Optional[float] = opt(None, "Young's modulus E", "Pa", positive)
     bulk_modulus: Optional[float] = opt(None, "bulk modulus K; E = 3 K (1 - 2 nu)", "Pa", positive)
+    model: str = opt("hooke_almansi", "hooke_almansi: Cauchy stress by Hooke's law on the Euler-Almansi strain "
+                     "(METHOD.md 4, eqs. [35-39]); saint_venant_kirchhoff: second Piola-Kirchhoff stress by Hooke's "
+                     "law on the Green-Lagrange strain (hyperelastic: the same law to first order in the strain, "
+                     "with an exact stored energy)", choices=("hooke_almansi", "saint_venant_kirchhoff"))
 
     def validate(self, path):
         if (self.youngs_modulus is None) == (self.bulk_modulus is None):

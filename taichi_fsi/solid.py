@@ -34,7 +34,8 @@ dx = 2 mm). The ghost's force is passed back to its body particle (chain rule th
 ``U_ghost = -U_body``), so the force stays the exact derivative of the body's strain energy and
 the clamp particles themselves never move.
 
-Materials are pure ``@ti.func`` of F (``cauchy_stress``, ``pk1_stress``, ``strain_energy``).
+Materials are pure ``@ti.func`` of F (``cauchy_stress``, ``pk1_stress``; ``svk_pk1_stress`` for the
+hyperelastic option ``material.model: saint_venant_kirchhoff``; ``strain_energy``).
 """
 import math
 
@@ -65,6 +66,42 @@ def cauchy_stress(F, lam, mu):
 def pk1_stress(F, lam, mu):
     """First Piola-Kirchhoff stress P = J sigma F^-T  (eq. [35], standard convention)."""
     return F.determinant() * cauchy_stress(F, lam, mu) @ F.inverse().transpose()
+
+
+@ti.func
+def svk_pk1_stress(F, lam, mu):
+    """Saint Venant-Kirchhoff: P = F S, S = lam tr(E) I + 2 mu E (hyperelastic, energy below)."""
+    E = green_lagrange(F)
+    return F @ (lam * E.trace() * ti.Matrix.identity(float, 2) + 2.0 * mu * E)
+
+
+@ti.func
+def svk_cauchy_stress(F, lam, mu):
+    """sigma = P F^T / J for the Saint Venant-Kirchhoff law."""
+    return svk_pk1_stress(F, lam, mu) @ F.transpose() / F.determinant()
+
+
+MODELS = ("hooke_almansi", "saint_venant_kirchhoff")  # Material.model -> index in the kernels
+
+
+@ti.func
+def material_pk1(model, F, lam, mu):
+    P = ti.Matrix.zero(float, 2, 2)
+    if model == 0:
+        P = pk1_stress(F, lam, mu)
+    else:
+        P = svk_pk1_stress(F, lam, mu)
+    return P
+
+
+@ti.func
+def material_cauchy(model, F, lam, mu):
+    s = ti.Matrix.zero(float, 2, 2)
+    if model == 0:
+        s = cauchy_stress(F, lam, mu)
+    else:
+        s = svk_cauchy_stress(F, lam, mu)
+    return s
 
 
 @ti.func
@@ -201,6 +238,8 @@ class SolidSolver:
         self.rho0 = ti.field(float, nb)
         self.c0 = ti.field(float, nb)
         self.xi = ti.field(float, nb)
+        self.model = ti.field(ti.i32, nb)
+        self.model.from_numpy(np.array([MODELS.index(m.model) for m in mats], np.int32))
         self.lam.from_numpy(np.array([m.lame_lambda for m in mats], float))
         self.mu.from_numpy(np.array([m.shear_modulus for m in mats], float))
         self.rho0.from_numpy(np.array([m.density for m in mats], float))
@@ -350,7 +389,7 @@ class SolidSolver:
             self.F[a] = F
             P = ti.Matrix.zero(float, 2, 2)
             if self.elastic[a]:
-                P = pk1_stress(F, self.lam[b], self.mu[b])
+                P = material_pk1(self.model[b], F, self.lam[b], self.mu[b])
             self.P[a] = P
             self.cof[a] = F.determinant() * F.inverse().transpose()
             self.xs[a] = self.X0[a] + self.u[a]
@@ -482,7 +521,7 @@ class SolidSolver:
             b = self.block[a]
             sig = ti.Matrix.zero(float, 2, 2)
             if self.elastic[a]:
-                sig = cauchy_stress(self._deformation_gradient(a), self.lam[b], self.mu[b])
+                sig = material_cauchy(self.model[b], self._deformation_gradient(a), self.lam[b], self.mu[b])
             self.sigma[a] = sig
 
     def snapshot(self) -> dict:

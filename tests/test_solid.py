@@ -8,7 +8,7 @@ import taichi as ti
 
 from taichi_fsi.benchmarks import oscillating_plate as plate
 from taichi_fsi.simulation import Simulation
-from taichi_fsi.solid import cauchy_stress, pk1_stress
+from taichi_fsi.solid import cauchy_stress, pk1_stress, strain_energy, svk_pk1_stress
 
 DX = 0.004  # coarse: 5 particles through the 20 mm plate
 
@@ -35,6 +35,16 @@ def _pk1_of(F: ti.types.matrix(2, 2, float), lam: float, mu: float) -> ti.types.
     return pk1_stress(F, lam, mu)
 
 
+@ti.kernel
+def _svk_of(F: ti.types.matrix(2, 2, float), lam: float, mu: float) -> ti.types.matrix(2, 2, float):
+    return svk_pk1_stress(F, lam, mu)
+
+
+@ti.kernel
+def _energy_of(F: ti.types.matrix(2, 2, float), lam: float, mu: float) -> float:
+    return strain_energy(F, lam, mu)
+
+
 def _hooke_euler_almansi(F, lam, mu):
     Fi = np.linalg.inv(F)
     E = 0.5 * (F.T @ F - np.eye(2))
@@ -50,6 +60,24 @@ def test_material_law_on_one_matrix_matches_hooke_and_the_piola_transform():
     P = _pk1_of(ti.Matrix(F), lam, mu).to_numpy()
     assert np.allclose(P, np.linalg.det(F) * sig @ np.linalg.inv(F).T, rtol=1e-12, atol=1e-6)
     assert np.abs(_pk1_of(ti.Matrix(np.eye(2)), lam, mu).to_numpy()).max() == 0.0
+
+
+def test_saint_venant_kirchhoff_stress_is_the_derivative_of_the_stored_energy():
+    lam, mu = 2.0e6, 0.7e6
+    F = np.array([[1.05, 0.03], [-0.02, 0.97]])
+    P = _svk_of(ti.Matrix(F), lam, mu).to_numpy()
+    num = np.zeros((2, 2))
+    eps = 1e-6
+    for i in range(2):
+        for j in range(2):
+            d = np.zeros((2, 2))
+            d[i, j] = eps
+            num[i, j] = (_energy_of(ti.Matrix(F + d), lam, mu) - _energy_of(ti.Matrix(F - d), lam, mu)) / (2 * eps)
+    assert np.allclose(P, num, rtol=1e-6)
+    # and it agrees with the Euler-Almansi Hooke law to first order in the strain
+    Fs = np.eye(2) + 1e-5 * np.array([[1.0, 0.4], [0.2, -0.6]])
+    Ph = _pk1_of(ti.Matrix(Fs), lam, mu).to_numpy()
+    assert np.abs(_svk_of(ti.Matrix(Fs), lam, mu).to_numpy() - Ph).max() < 1e-4 * np.abs(Ph).max()
 
 
 @pytest.mark.parametrize("order", [1, 2])
