@@ -105,6 +105,7 @@ class Simulation:
             self.fluid = FluidSolver(cfg, fluid_layout(cfg), wall_layout(cfg), solid=self.solid)
         self._probes = ProbeSet(cfg, self)
         self._energy_budget = None
+        self._y_ref = None
         self._started = False
         self.wall_time = 0.0
         self._next_probe_t = 0.0
@@ -248,10 +249,14 @@ class Simulation:
             se = self.solid.energy()
             e["kinetic"] += se["kinetic"]
             e["elastic"] += se["elastic"]
-        if self.fluid is not None and hasattr(self.fluid, "energy"):
-            fe = self.fluid.energy()
-            e["kinetic"] += fe["kinetic"]
-            e["potential"] += fe.get("potential", 0.0)
+        if self.fluid is not None:
+            f = self.fluid.snapshot()["fluid"]
+            m = self.fluid.rho * self.cfg.dx ** 2
+            g = np.asarray(self.cfg.gravity, float)
+            if self._y_ref is None:  # potential energy relative to the fluid's initial lowest point
+                self._y_ref = f["x"].min(axis=0) if len(f["x"]) else np.zeros(2)
+            e["kinetic"] += 0.5 * m * float(np.sum(f["v"] ** 2))
+            e["potential"] += float(np.sum(-m * (f["x"] - self._y_ref) @ g))
         return e
 
     def _check_health(self):
