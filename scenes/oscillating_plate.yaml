@@ -3,7 +3,7 @@
 # Calibration and convergence table: docs/oscillating_plate.md.
 name: oscillating_plate
 benchmark: oscillating_plate
-domain: {min: [-0.05, -0.15], max: [0.3, 0.15]}
+domain: {min: [-0.03, -0.06], max: [0.23, 0.06]}   # frames: the plate swings by +-23 mm
 resolution: {dx: 0.002}            # 10 particles through the thickness
 time: {end: 1.0, cfl: 0.2}
 gravity: [0.0, 0.0]
