@@ -227,6 +227,7 @@ class SolidSolver:
         self.vol = float(cfg.dx) ** 2  # reference volume V0 of every particle (2D)
         av = cfg.solid_solver.artificial_viscosity
         self.alpha, self.beta = float(av.alpha), float(av.beta)
+        self.viscous = self.alpha > 0.0 or self.beta > 0.0
         self.correct = bool(cfg.solid_solver.kernel_correction)
         mats = [s.material for s in cfg.solids.values()]
         nb = len(mats)
@@ -391,9 +392,10 @@ class SolidSolver:
             if self.elastic[a]:
                 P = material_pk1(self.model[b], F, self.lam[b], self.mu[b])
             self.P[a] = P
-            self.cof[a] = F.determinant() * F.inverse().transpose()
-            self.xs[a] = self.X0[a] + self.u[a]
-            self.vs[a] = self.v[a]
+            if ti.static(self.viscous):  # what the viscosity of step 2 reads
+                self.cof[a] = F.determinant() * F.inverse().transpose()
+                self.xs[a] = self.X0[a] + self.u[a]
+                self.vs[a] = self.v[a]
 
     @ti.func
     def _viscous_pi(self, a, b, c):
@@ -418,7 +420,7 @@ class SolidSolver:
                 for k in range(self.nb_start[a], self.nb_start[a + 1]):
                     b = self.nb[k]
                     acc -= self.P[b] @ self.Gr[k]
-                    if ti.static(self.alpha > 0.0 or self.beta > 0.0):
+                    if ti.static(self.viscous):
                         # -m_b Pi_ab (J F^-T)_ab g_ab; rho0 Pi_ab is a stress
                         acc -= self.vol * rho * self._viscous_pi(a, b, c) * 0.5 * (self.cof[a] + self.cof[b]) @ self.g[k]
                 if ti.static(self.has_mirror):
