@@ -1,0 +1,61 @@
+"""Fluid-structure coupling (METHOD.md 5): rest, momentum exchange, hydrostatic load."""
+import numpy as np
+import pytest
+
+from taichi_fsi.config import build_scene
+from taichi_fsi.simulation import Simulation
+
+DX = 0.004
+
+
+def _tank_with_plate(E=2.0e6, depth=0.12, height=0.06, end=0.1, **extra):
+    """A 0.24 m wide tank, water `depth` deep on both sides of a clamped vertical plate in the middle."""
+    raw = {
+        "name": "plate_in_tank", "domain": {"min": [-0.03, -0.05], "max": [0.27, 0.25]},
+        "resolution": {"dx": DX}, "time": {"end": end}, "gravity": [0.0, -9.81],
+        "fluids": {"left": {"shape": {"box": {"min": [0.0, 0.0], "max": [0.108, depth]}}},
+                   "right": {"shape": {"box": {"min": [0.132, 0.0], "max": [0.24, depth]}}}},
+        "walls": {"tank": {"shape": {"box_outline": {"min": [0.0, 0.0], "max": [0.24, 0.2]}}, "open_top": True}},
+        "solids": {"plate": {"shape": {"box": {"min": [0.108, 0.0], "max": [0.132, height]}},
+                             "clamp": {"box": {"min": [0.108, -0.012], "max": [0.132, 0.0]}},
+                             "material": {"density": 1000.0, "youngs_modulus": E, "poisson": 0.3}}},
+        "probes": {"tip": {"kind": "solid_point", "body": "plate", "at": [0.108, height]}},
+        "shifting": {"scheme": "none"},
+        "output": {"every": 0.05},
+    }
+    raw.update(extra)
+    return Simulation(build_scene(raw), raw, render=False)
+
+
+def test_a_clamped_plate_in_still_water_with_equal_depth_on_both_sides_stays_at_rest():
+    sim = _tank_with_plate(end=0.2)
+    sim.run()
+    assert sim.status == "ok", sim.message
+    u = np.abs(sim.particles()["solid"]["u"]).max()
+    assert u < 0.02 * DX  # it has not moved (50x below the spacing)
+    assert np.abs(sim.probes()["tip_ux"]).max() < 0.02 * DX
+
+
+def test_fluid_force_on_the_solid_is_minus_the_solid_force_on_the_fluid_at_every_step():
+    sim = _tank_with_plate(end=1.0, fluids=None) if False else _tank_with_plate(end=1.0)
+    worst = 0.0
+    for _ in range(15):
+        sim.step()
+        f_fs, f_sf = sim.fluid.coupling.exchange()
+        scale = np.abs(f_fs).max()
+        assert scale > 0
+        worst = max(worst, np.abs(f_fs + f_sf).max() / scale)
+    assert worst < 1e-10
+
+
+def test_a_stiff_plate_in_a_tank_carries_the_hydrostatic_pressure_on_its_face():
+    depth = 0.12
+    sim = _tank_with_plate(E=2.0e8, depth=depth, height=0.1, end=0.05)
+    sim.run()
+    assert sim.status == "ok", sim.message
+    s = sim.particles()["solid"]
+    X, p = s["X0"], s["p"]
+    face = (np.abs(X[:, 0] - (0.108 + DX / 2)) < 1e-9) & (X[:, 1] > 0.02) & (X[:, 1] < 0.08)
+    expected = 1000 * 9.81 * (depth - X[face, 1])
+    err = np.abs(p[face] - expected).max() / (1000 * 9.81 * depth)
+    assert err < 0.05, (p[face], expected)
