@@ -13,7 +13,7 @@ fluids:
     dynamic_viscosity: 1.0e-3
 walls:
   tank:
-    shape: {box_outline: {min: [0.0, 0.0], max: [0.584, 0.45]}}
+    shape: {box_outline: {min: [0.0, 0.0], max: [0.584, 1.0]}}   # tall: the run-up jet at the far wall
     open_top: true
 fluid_solver:
   pcg: {tol: 1.0e-4, max_iter: 300}

@@ -2,7 +2,7 @@
 # 1.61 m long; sensors on the right wall at y = 3, 15, 30, 80 mm. p/(rho g H) vs t sqrt(g/H).
 name: dam_break_lobovsky
 benchmark: dam_break_lobovsky
-domain: {min: [-0.05, -0.05], max: [1.66, 0.75]}
+domain: {min: [-0.05, -0.05], max: [1.66, 1.25]}
 resolution: {dx: 0.01}               # H / 30: 60 x 30 fluid particles
 time: {end: 1.1, cfl: 0.25}          # t sqrt(g/H) up to 6.3
 fluids:
@@ -12,8 +12,8 @@ fluids:
     dynamic_viscosity: 1.0e-3
 walls:
   tank:
-    shape: {box_outline: {min: [0.0, 0.0], max: [1.61, 0.6]}}
-    open_top: true
+    shape: {box_outline: {min: [0.0, 0.0], max: [1.61, 1.2]}}    # closed lid at 4 H: the run-up jet stays in
+    open_top: false
 fluid_solver:
   pcg: {tol: 1.0e-4, max_iter: 300}
 shifting: {scheme: none}             # taichi_fsi/shifting.py is not written yet

@@ -16,6 +16,7 @@ walls:
     open_top: true
 fluid_solver:
   pcg: {tol: 1.0e-6, max_iter: 500}
+  pressure_gradient: hybrid        # corrected difference at the surface: a still surface row balances
 shifting: {scheme: none}             # taichi_fsi/shifting.py is not written yet
 probes:
   p_bottom: {kind: pressure, at: [0.25, 0.005]}

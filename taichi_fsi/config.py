@@ -273,10 +273,10 @@ class FluidSolverConfig:
     pcg: PCGConfig = opt(None, "pressure Poisson solve")
     free_surface: FreeSurfaceConfig = opt(None, "free-surface detection and blend")
     turbulence: TurbulenceConfig = opt(None, "turbulence model")
-    pressure_gradient: str = opt("hybrid", "pressure gradient in the correction: symmetric (eqs. [8, 10], momentum-conserving, "
+    pressure_gradient: str = opt("symmetric", "pressure gradient in the correction: symmetric (eqs. [8, 10], momentum-conserving, "
                                  "repulsive), corrected_difference (eqs. [7, 13], exact for linear P, also in truncated "
                                  "support), or hybrid (corrected difference on free-surface particles and their neighbours, "
-                                 "symmetric elsewhere)", choices=("hybrid", "symmetric", "corrected_difference"))
+                                 "symmetric elsewhere)", choices=("symmetric", "hybrid", "corrected_difference"))
     wall_pressure: str = opt("solve", "wall pressure in the fluid's gradient: solve (the PPE's own wall unknowns) or adami "
                              "(re-extrapolated from the fluid with the hydrostatic term, Adami et al. 2012; experimental: "
                              "fixes the floor row of a still tank but went unstable in the dam break)",
@@ -324,6 +324,9 @@ class SolidSolverConfig:
 class CouplingConfig:
     pressure_load: str = opt("eq47", "fluid load on the solid: eq47 (symmetric pressure gradient of eq. [47])",
                              choices=("eq47",))
+    relaxation: float = opt(0.3, "under-relaxation omega of the fluid load on the solid, f = omega f_new + (1 - omega) f_old "
+                            "per fluid step (1: plain explicit coupling, unstable for light bodies: added-mass ratio "
+                            "m_a/m_s > 1 needs omega < 4/(2 + m_a/m_s))", "", cfl_range)
 
 
 PROBE_KINDS = ("solid_point", "fluid_front", "pressure")

@@ -48,11 +48,16 @@ Choices where METHOD.md leaves room (documented here, as it asks):
   it makes the still tank's floor row exact but lets the dam-break toe through the floor, so it is
   off by default. Solid particles will join as moving boundary particles exactly like walls, with
   their own velocity (``_boundary_velocity`` is the one place).
-* **Pressure gradient** (``pressure_gradient``, default ``hybrid``): the symmetric form (eqs. [8,
-  10]) in the bulk, where it conserves momentum and always pushes particles apart (nothing enters
-  a wall); the corrected difference form (eqs. [7, 13]) on SURFACE particles and their neighbours,
-  where the symmetric form's ``P_a sum_b grad W_ab`` term of a truncated support pushes particles
-  out of the surface (a still surface row falls at ~g/2 and the next row rises with it).
+* **Pressure gradient** (``pressure_gradient``): ``symmetric`` (default, eqs. [8, 10]) conserves
+  momentum and always pushes particles apart, so nothing enters a wall; on a free surface its
+  ``P_a sum_b grad W_ab`` term of a truncated support is wrong (a still surface row falls at ~g/2
+  and the row under it rises). ``hybrid`` uses the corrected difference form (eqs. [7, 13], exact for
+  linear P; dry walls left out, as in L) on SURFACE particles and their neighbours, symmetric
+  elsewhere: it balances a still surface (hydrostatic scene), but in the dam break the corrected
+  gradient of the sparse splash particles blew up at t = 0.1 s, so it is not the default.
+  A fluid particle closer than ``contact_distance`` to a boundary particle loses the velocity
+  component towards it (kinematic no-penetration guard; it matters at the contact line, where the
+  pressure, hence the wall's push, is ~0).
 * **Optional density invariance** (``density_invariance``, gamma, default 0): Asai et al. (2012)
   add ``gamma rho (sigma - sigma0) / (sigma0 dt^2)`` to the source of interior rows.
 
@@ -92,6 +97,8 @@ Geo = ti.types.struct(div_r=float, M=ti.types.matrix(2, 2, float), G=ti.types.ma
                       lap_u=ti.types.vector(2, float), sigma=float)
 Div = ti.types.struct(div=float, diag=float, bdir=float, n_surf=ti.i32)
 Sum = ti.types.struct(s=float, v=ti.types.vector(2, float))
+CG_BLOCK = 4  # CG iterations per kernel launch (launch and read-back overhead dominate small sets)
+Wet = ti.types.struct(ws=float, wsurf=float, u=ti.types.vector(2, float))
 Grad = ti.types.struct(form=float, g=ti.types.vector(2, float), n=ti.types.vector(2, float), rmin=float, vb=ti.types.vector(2, float))
 Ext = ti.types.struct(pw=float, rw=ti.types.vector(2, float), ws=float)
 
@@ -143,7 +150,9 @@ class FluidSolver:
 
         self.n_fluid = int(fluid_layout.n)
         self.n_wall = int(wall_layout.n)
-        self.n = self.n_fluid + self.n_wall
+        self.n_solid = int(solid.n) if solid is not None else 0
+        self.solid_offset = self.n_fluid + self.n_wall  # oid of solid particle k: solid_offset + k
+        self.n = self.n_fluid + self.n_wall + self.n_solid
         self.block_names = list(fluid_layout.names)
         H = max(b.shape.box.max[1] - b.shape.box.min[1] for b in blocks)
         self.u_floor = math.sqrt(2.0 * self.gnorm * H) if self.gnorm > 0 else 1e-3  # free-fall speed
@@ -160,7 +169,8 @@ class FluidSolver:
         self.blk = ti.field(ti.i32, n)
         self.vb = ti.Vector.field(2, float, n)  # prescribed boundary velocity
         self.wet = ti.field(ti.i32, n)  # boundary particle below the free surface (last step's verdict)
-        self._state = [self.x, self.xs, self.v, self.p, self.kind, self.oid, self.blk, self.vb, self.wet]
+        self.nb = ti.Vector.field(2, float, n)  # boundary outward normal (zero for fluid)
+        self._state = [self.x, self.xs, self.v, self.p, self.kind, self.oid, self.blk, self.vb, self.wet, self.nb]
         # per-step scratch (recomputed every step, never permuted)
         self.us = ti.Vector.field(2, float, n)
         self.div_r = ti.field(float, n)
@@ -176,33 +186,44 @@ class FluidSolver:
         self.z = ti.field(float, n)
         self.q = ti.field(float, n)
         self.d = ti.field(float, n)  # CG direction
-        self.dn = ti.field(float, n)  # next direction (written by _apply, copied back by _cg_update)
-        self.red = ti.field(float, 4)  # reductions: 0 d.q, 1 r.z, 2 r.r, 3 b.b
+        self.dn = ti.field(float, n)  # next direction (written by the apply loop, copied to d by the update loop)
+        self.red = ti.field(float, 6)  # reductions, see _cg_block
         self.stat = ti.field(float, 3)  # 0 u_max, 1 nu_t max, 2 count of non-finite
         self.bad = ti.field(ti.i32, ())
         lo, hi = cfg.domain.min, cfg.domain.max
         self.grid = CellGrid(lo, hi, SUPPORT * self.h, n)
         self._probe_cache = {}
+        self.coupling = None
+        if solid is not None:  # METHOD.md 5: solid particles as a moving boundary
+            from .coupling import Coupling
+            self.coupling = Coupling(self, solid, Kind.FLUID, Kind.SOLID, PClass.IDLE, cfg.coupling.relaxation)
         self._init_state(fluid_layout, wall_layout)
         self.last_stats = {"pcg_iters": 0, "pcg_converged": True, "pcg_residual": 0.0}
 
     # ---- set-up ---------------------------------------------------------------------------------
     def _init_state(self, fl, wl):
         cfg = self.cfg
-        x = np.concatenate([fl.x, wl.x]).reshape(-1, 2)
-        kind = np.concatenate([np.full(fl.n, int(Kind.FLUID)), np.full(wl.n, int(Kind.WALL))]).astype(np.int32)
-        blk = np.concatenate([fl.block, wl.block]).astype(np.int32)
+        xs_, blk_ = np.zeros((0, 2)), np.zeros(0, np.int32)
+        if self.n_solid:
+            xs_ = self.solid.X0.to_numpy()[:self.n_solid]
+            blk_ = self.solid.block.to_numpy()[:self.n_solid]
+        x = np.concatenate([fl.x, wl.x, xs_]).reshape(-1, 2)
+        kind = np.concatenate([np.full(fl.n, int(Kind.FLUID)), np.full(wl.n, int(Kind.WALL)),
+                               np.full(self.n_solid, int(Kind.SOLID))]).astype(np.int32)
+        blk = np.concatenate([fl.block, wl.block, blk_]).astype(np.int32)
         vb = np.zeros((self.n, 2))
         if wl.n:
-            vb[fl.n:] = wl.extra["velocity"]
+            vb[fl.n:fl.n + wl.n] = wl.extra["velocity"]
+        if self.n_solid:
+            vb[self.solid_offset:] = self.solid.v.to_numpy()[:self.n_solid]
         p = np.zeros(self.n)
         tops = [b.shape.box.max[1] for b in cfg.fluids.values()]
         for i, b in enumerate(cfg.fluids.values()):
             if b.initial_pressure == "hydrostatic":
                 m = np.flatnonzero(fl.block == i)
                 p[m] = self.rho * self.gnorm * (b.shape.box.max[1] - fl.x[m, 1])
-        if wl.n and any(b.initial_pressure == "hydrostatic" for b in cfg.fluids.values()):
-            p[fl.n:] = self.rho * self.gnorm * np.clip(max(tops) - wl.x[:, 1], 0.0, None)
+        if self.n > fl.n and any(b.initial_pressure == "hydrostatic" for b in cfg.fluids.values()):
+            p[fl.n:] = self.rho * self.gnorm * np.clip(max(tops) - x[fl.n:, 1], 0.0, None)
         self.x.from_numpy(_pad(x, self.x.shape[0]))
         self.xs.from_numpy(_pad(x, self.x.shape[0]))
         self.v.from_numpy(_pad(vb.copy(), self.x.shape[0]))
@@ -214,6 +235,7 @@ class FluidSolver:
         self.wet.from_numpy(_pad((kind != int(Kind.FLUID)).astype(np.int32), self.x.shape[0]))
         if self.n:
             self._rebuild()
+            self._wall_normals()
             for _ in range(2):  # classes and div r for the first snapshot (twice: dry walls settle)
                 self._geometry(0.0)
                 self._classify_boundary()
@@ -254,7 +276,7 @@ class FluidSolver:
 
     @ti.func
     def _pair_wet(self, i, j, acc: ti.template()):
-        # acc.v = (sum_f W, sum_f (1 - alpha_f) W) over fluid neighbours f
+        # over fluid neighbours f: sum W, sum (1 - alpha_f) W, sum W u*_f
         rab = self.xs[i] - self.xs[j]
         r = rab.norm()
         if self.kind[j] == Kind.FLUID and r < SUPPORT * self.h:
@@ -262,7 +284,15 @@ class FluidSolver:
             a = 0.0
             if self.cls[j] != PClass.SURFACE:
                 a = self._alpha(self.div_r[j])
-            acc.v += ti.Vector([wk, (1.0 - a) * wk])
+            acc.ws += wk
+            acc.wsurf += (1.0 - a) * wk
+            acc.u += wk * self.us[j]
+
+    @ti.func
+    def _pair_wall_normal(self, i, j, acc: ti.template()):
+        rab = self.xs[i] - self.xs[j]
+        if j != i and self.kind[j] != Kind.FLUID and rab.norm_sqr() < (SUPPORT * self.h) ** 2:
+            acc.v += self.V * grad_w(rab, self.h)  # points into the wall
 
     @ti.func
     def _pair_visc(self, i, j, acc: ti.template()):
@@ -285,7 +315,11 @@ class FluidSolver:
         if j != i and r2 < (SUPPORT * self.h) ** 2:
             gw = grad_w(rab, self.h)
             gc = self.L[i] @ gw if ti.static(self.correct) else gw
-            acc.div += self.V * (self.us[j] - self.us[i]).dot(gc)  # eq. [17], corrected
+            if self.kind[i] == Kind.FLUID or self.kind[j] == Kind.FLUID:
+                # eq. [17], corrected; a boundary row sees only its fluid neighbours: the relative
+                # motion of two boundary particles (an elastic body's own strain rate) is not the
+                # fluid's divergence and must not drive the fluid pressure
+                acc.div += self.V * (self.us[j] - self.us[i]).dot(gc)
             cj = self.cls[j]
             if cj != PClass.IDLE:
                 wab = -2.0 * self.V * rab.dot(gw) / (r2 + self.eta2)
@@ -380,16 +414,40 @@ class FluidSolver:
 
     @ti.kernel
     def _classify_boundary(self):
-        """Boundary classes: IDLE without a fluid neighbour, else BOUNDARY (in the solve). A boundary
-        particle is *dry* when the kernel-weighted surface fraction (1 - alpha) of its fluid
-        neighbours exceeds one half (at or above the water line): next step it does not count in
-        the fluid's div r, so a fluid particle at a wall's contact line is detected as free surface."""
+        """Boundary classes: IDLE without a fluid neighbour, else BOUNDARY (an unknown of the solve).
+        A boundary particle is *dry* when the kernel-weighted surface fraction (1 - alpha) of its
+        fluid neighbours exceeds one half (at or above the water line): from the next step on it
+        counts as air in the fluid's div r, in the correction matrix and in the corrected gradient,
+        so a fluid particle at a wall's contact line is free surface. (Making dry particles
+        Dirichlet P = 0 instead was tried: the still tank's contact line became unstable sooner.)
+        Also sets the boundary's u* for the divergence (free slip, see below)."""
+        for i in range(self.n):
+            if self.kind[i] != Kind.FLUID:
+                acc = Wet(ws=0.0, wsurf=0.0, u=ti.Vector.zero(float, 2))
+                self.grid.for_each_neighbor(i, self.xs[i], self._pair_wet, acc)
+                self.cls[i] = PClass.BOUNDARY if acc.ws > 0.0 else PClass.IDLE
+                self.wet[i] = 1 if acc.wsurf <= 0.5 * acc.ws else 0
+                ub = self._boundary_velocity(i)
+                if acc.ws > 0.0:
+                    # free slip for the PPE: the boundary constrains only the normal velocity, its
+                    # tangential velocity in div u* is the fluid's (Shepard mean); a no-slip jump
+                    # would read as divergence under a surge tip and blow it into spray
+                    du = acc.u / acc.ws - ub
+                    n = self.nb[i]
+                    ub += du - du.dot(n) * n
+                self.us[i] = ub
+
+    @ti.kernel
+    def _wall_normals(self):
+        """Outward unit normal of each boundary particle, -grad of the boundary kernel sum (fixed walls:
+        once, at set-up; a moving solid boundary would recompute it)."""
         for i in range(self.n):
             if self.kind[i] != Kind.FLUID:
                 acc = Sum(s=0.0, v=ti.Vector.zero(float, 2))
-                self.grid.for_each_neighbor(i, self.xs[i], self._pair_wet, acc)
-                self.cls[i] = PClass.BOUNDARY if acc.v[0] > 0.0 else PClass.IDLE
-                self.wet[i] = 1 if acc.v[1] <= 0.5 * acc.v[0] else 0
+                self.grid.for_each_neighbor(i, self.xs[i], self._pair_wall_normal, acc)
+                g = -acc.v
+                nrm = g.norm()
+                self.nb[i] = g / nrm if nrm > 1e-12 / self.h else ti.Vector.zero(float, 2)
 
     @ti.kernel
     def _viscosity(self, dt: float):
@@ -472,20 +530,49 @@ class FluidSolver:
                 self.z[i] = 0.0
 
     @ti.kernel
-    def _cg_update(self, alpha: float):
-        self.red[1] = 0.0
-        self.red[2] = 0.0
-        for i in range(self.n):
-            if self._unknown(i):
-                dn = self.dn[i]
-                self.d[i] = dn
-                self.p[i] += alpha * dn
-                ri = self.r[i] - alpha * self.q[i]
-                self.r[i] = ri
-                zi = ri / self.diag[i] if ti.static(self.jacobi) else ri
-                self.z[i] = zi
-                self.red[1] += ri * zi
-                self.red[2] += ri * ri
+    def _cg_block(self, first: ti.i32, tol2: float, max_iter: ti.i32):
+        """CG_BLOCK preconditioned-CG iterations in one launch (alpha, beta and the stopping test on
+        the device; red: 0 d.q, 1 r.z, 2 r.r, 3 |b|^2, 4 previous r.z, 5 iterations)."""
+        for k in ti.static(range(CG_BLOCK)):
+            act = 0
+            if self.red[2] > tol2 * self.red[3] and self.red[5] < max_iter:
+                act = 1
+            beta = 0.0
+            if ti.static(k == 0):
+                if first == 0 and self.red[4] != 0.0:
+                    beta = self.red[1] / self.red[4]
+            else:
+                if self.red[4] != 0.0:
+                    beta = self.red[1] / self.red[4]
+            self.red[0] = 0.0
+            for i in range(self.n):  # q = A (z + beta d)
+                if act == 1 and self._unknown(i):
+                    di = self.z[i] + beta * self.d[i]
+                    self.dn[i] = di
+                    acc = Sum(s=0.0, v=ti.Vector([di, beta]))
+                    self.grid.for_each_neighbor(i, self.xs[i], self._pair_apply, acc)
+                    acc.s += self.dshift[i] * di
+                    self.q[i] = acc.s
+                    self.red[0] += di * acc.s
+            alpha = 0.0
+            if act == 1:
+                if self.red[0] > 0.0:
+                    alpha = self.red[1] / self.red[0]
+                self.red[4] = self.red[1]
+                self.red[1] = 0.0
+                self.red[2] = 0.0
+                self.red[5] += 1.0
+            for i in range(self.n):  # p += alpha d, r -= alpha q, z = M^-1 r
+                if act == 1 and self._unknown(i):
+                    dn = self.dn[i]
+                    self.d[i] = dn
+                    self.p[i] += alpha * dn
+                    ri = self.r[i] - alpha * self.q[i]
+                    self.r[i] = ri
+                    zi = ri / self.diag[i] if ti.static(self.jacobi) else ri
+                    self.z[i] = zi
+                    self.red[1] += ri * zi
+                    self.red[2] += ri * ri
 
     @ti.kernel
     def _finish_pressure(self):
@@ -584,25 +671,24 @@ class FluidSolver:
         self._apply(0.0)  # q = A p0 (d is irrelevant with beta = 0)
         self._residual0()
         bb = float(self.red[3])
-        rz, rr = float(self.red[1]), float(self.red[2])
-        bnorm = math.sqrt(bb)
-        if bnorm == 0.0:
-            bnorm = 1.0
-        tol = self.pcg_tol
+        if bb == 0.0:
+            bb = 1.0
+            self.red[3] = bb
+        self.red[5] = 0.0
+        tol2 = self.pcg_tol ** 2
+        rr = float(self.red[2])
+        first = 1
         it = 0
-        beta = 0.0
-        rel = math.sqrt(rr) / bnorm
-        while rel > tol and it < self.pcg_max:
-            self._apply(beta)
-            dq = float(self.red[0])
-            if dq <= 0.0:  # not SPD on this subspace (should not happen): stop, report
+        while rr > tol2 * bb and it < self.pcg_max:
+            self._cg_block(first, tol2, self.pcg_max)
+            first = 0
+            rr = float(self.red[2])
+            it_new = int(self.red[5])
+            if it_new == it:  # no progress possible (breakdown): stop and report
                 break
-            self._cg_update(rz / dq)
-            rz_new, rr = float(self.red[1]), float(self.red[2])
-            it += 1
-            rel = math.sqrt(rr) / bnorm
-            beta = rz_new / rz if rz != 0.0 else 0.0
-            rz = rz_new
+            it = it_new
+        rel = math.sqrt(rr / bb)
+        tol = self.pcg_tol
         return it, rel, rel <= tol
 
     @ti.kernel
@@ -623,15 +709,17 @@ class FluidSolver:
         self._rebuild()  # bin r*, permute the state into cell order
         t1 = time.perf_counter()
         self._geometry(dt)  # 2. div r, L, classes, (laminar) u*
-        self._classify_boundary()  # 2b. dry boundary particles: P = 0
         if self.turbulent:
-            self._viscosity(dt)  # 2c. u* with nu + nu_t
+            self._viscosity(dt)  # 2b. u* with nu + nu_t
+        self._classify_boundary()  # 2c. boundary classes, dry/wet, boundary u* (free slip)
         self._divergence(dt)  # 3. b = -(rho/dt) div u*, Jacobi diagonal
         t2 = time.perf_counter()
         iters, rel, ok = self.solve_pressure()  # 3. PCG
         self._finish_pressure()  # 4. free-surface blend
         if self.wall_extrapolate:
             self._boundary_pressure()  # boundary pressure for the gradient (see the module docstring)
+        if self.coupling is not None:
+            self.coupling.load()  # 4b. pressure load on the solid, eq. [47], held over the sub-steps
         t3 = time.perf_counter()
         self._correct_advect(dt)  # 5-6. u^{n+1}, r^{n+1}
         if self.shift is not None:
@@ -647,8 +735,9 @@ class FluidSolver:
         return self.last_stats
 
     def after_solid_advance(self):
-        """Coupling hook (METHOD.md 5): no-op without a solid."""
-        return None
+        """Coupling (METHOD.md 5): the solid moved; its particles in this set follow."""
+        if self.coupling is not None:
+            self.coupling.sync_in()
 
     # ---- queries --------------------------------------------------------------------------------
     def max_dt(self) -> float:
@@ -666,7 +755,7 @@ class FluidSolver:
         bad = self._nonfinite()
         if bad >= 0:
             o = int(self.oid[bad])
-            what = "fluid" if int(self.kind[bad]) == Kind.FLUID else "wall"
+            what = Kind(int(self.kind[bad])).name.lower()
             return f"non-finite state of {what} particle {o} (x = {self.x[bad]}, p = {self.p[bad]})"
         return None
 
@@ -696,11 +785,14 @@ class FluidSolver:
         inv = self._ordered()
         x = self.x.to_numpy()[:self.n][inv]
         p = self.p.to_numpy()[:self.n][inv]
-        f, wl = slice(0, self.n_fluid), slice(self.n_fluid, self.n)
-        return {"fluid": {"x": x[f], "v": self.v.to_numpy()[:self.n][inv][f], "p": p[f],
-                          "cls": self.cls.to_numpy()[:self.n][inv][f],
-                          "div_r": self.div_r.to_numpy()[:self.n][inv][f]},
-                "wall": {"x": x[wl], "p": p[wl]}}
+        f, wl = slice(0, self.n_fluid), slice(self.n_fluid, self.solid_offset)
+        out = {"fluid": {"x": x[f], "v": self.v.to_numpy()[:self.n][inv][f], "p": p[f],
+                         "cls": self.cls.to_numpy()[:self.n][inv][f],
+                         "div_r": self.div_r.to_numpy()[:self.n][inv][f]},
+               "wall": {"x": x[wl], "p": p[wl]}}
+        if self.n_solid:
+            out["solid_boundary"] = {"p": p[self.solid_offset:self.n]}  # fluid pressure on the solid particles
+        return out
 
     # ---- test helpers (operator level) ----------------------------------------------------------
     def apply_operator(self, values: np.ndarray) -> np.ndarray:
