@@ -214,6 +214,9 @@ def initial_velocity(cfg: SceneConfig, x, block, clamped):
     return v
 
 
+STEPS_PER_LAUNCH = 4
+
+
 @ti.data_oriented
 class SolidSolver:
     """TLSPH elastic bodies of a scene. Particle order is the cell order of the reference layout
@@ -382,9 +385,10 @@ class SolidSolver:
             s += (self._u_seen(self.nb[k]) - ua).outer_product(self.G[k])
         return s
 
-    @ti.kernel
-    def _stress(self):
-        for a in range(self.n):
+    @ti.func
+    def _stress_at(self, a):
+        """Step 1 for particle a: F, P(F) and the scratch step 2 reads."""
+        if True:
             F = self._deformation_gradient(a)
             b = self.block[a]
             self.F[a] = F
@@ -409,9 +413,10 @@ class SolidSolver:
             pi = (-self.alpha * c * phi + self.beta * phi * phi)
         return pi
 
-    @ti.kernel
-    def _momentum(self, dt: float):
-        for a in range(self.n):
+    @ti.func
+    def _momentum_at(self, a, dt):
+        """Step 2 for particle a: acceleration, then the central-difference update."""
+        if True:
             if self.clamped[a] == 0:
                 blk = self.block[a]
                 rho = self.rho0[blk]
@@ -434,15 +439,33 @@ class SolidSolver:
                 self.v[a] = v
                 self.u[a] += dt * v
 
+    @ti.kernel
+    def _stress(self):
+        for a in range(self.n):
+            self._stress_at(a)
+
+    @ti.kernel
+    def _steps(self, dt: float, k: ti.template()):
+        """k solid steps in one launch: each top-level loop is one parallel pass, and Taichi runs
+        the passes of a kernel in order (the barrier between steps 1 and 2)."""
+        for _ in ti.static(range(k)):
+            for a in range(self.n):
+                self._stress_at(a)  # 1. F, P(F)
+            for a in range(self.n):
+                self._momentum_at(a, dt)  # 2. momentum, update
+
     def stable_dt(self) -> float:
         """dt_S = dt_safety h / c_p, c_p the plane-strain P-wave speed of the stiffest body."""
         return self.cfg.solid_solver.dt_safety * self.h / self.c_p
 
     def advance(self, dt_s: float, nsub: int):
-        """nsub central-difference steps of dt_s (two kernel launches each)."""
-        for _ in range(int(nsub)):
-            self._stress()  # 1. F, P(F)
-            self._momentum(dt_s)  # 2. momentum, update
+        """nsub central-difference steps of dt_s, STEPS_PER_LAUNCH steps per kernel launch (the
+        Python cost of a launch, ~50 us, is larger than a step's work at these sizes)."""
+        nsub = int(nsub)
+        for _ in range(nsub // STEPS_PER_LAUNCH):
+            self._steps(dt_s, STEPS_PER_LAUNCH)
+        for _ in range(nsub % STEPS_PER_LAUNCH):
+            self._steps(dt_s, 1)
         self.t += dt_s * nsub
         self.steps += int(nsub)
         self._diagnose()
