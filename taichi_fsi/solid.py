@@ -12,7 +12,7 @@ Everything is measured on the reference configuration X (t = 0):
   the support is full and symmetric; at a free surface order 1 returns the strain of the
   neighbourhood's centroid, which softens a bending plate by ~0.5 dx of thickness per face).
 
-One solid step (central difference, two kernel launches):
+One solid step (central difference; two parallel passes, several steps per kernel launch):
 
 1. ``_stress``: ``F_a = I + sum_b (U_b - U_a) (x) G_ab``  (eq. [40]); the material gives the first
    Piola-Kirchhoff stress P(F) (eqs. [35-39]); the kernel stores it, the cofactor ``J F^-T`` and a
@@ -271,6 +271,7 @@ class SolidSolver:
         self.sigma = ti.Matrix.field(2, 2, float, n)
         # coupling: acceleration from the fluid, held over a fluid step
         self.f_fluid = ti.Vector.field(2, float, n)
+        self.gravity = ti.Vector([float(cfg.gravity[0]), float(cfg.gravity[1])])
         # diagnostics (0-D)
         self.diag_ke = ti.field(float, ())
         self.diag_ee = ti.field(float, ())
@@ -388,18 +389,17 @@ class SolidSolver:
     @ti.func
     def _stress_at(self, a):
         """Step 1 for particle a: F, P(F) and the scratch step 2 reads."""
-        if True:
-            F = self._deformation_gradient(a)
-            b = self.block[a]
-            self.F[a] = F
-            P = ti.Matrix.zero(float, 2, 2)
-            if self.elastic[a]:
-                P = material_pk1(self.model[b], F, self.lam[b], self.mu[b])
-            self.P[a] = P
-            if ti.static(self.viscous):  # what the viscosity of step 2 reads
-                self.cof[a] = F.determinant() * F.inverse().transpose()
-                self.xs[a] = self.X0[a] + self.u[a]
-                self.vs[a] = self.v[a]
+        F = self._deformation_gradient(a)
+        b = self.block[a]
+        self.F[a] = F
+        P = ti.Matrix.zero(float, 2, 2)
+        if self.elastic[a]:
+            P = material_pk1(self.model[b], F, self.lam[b], self.mu[b])
+        self.P[a] = P
+        if ti.static(self.viscous):  # what the viscosity of step 2 reads
+            self.cof[a] = F.determinant() * F.inverse().transpose()
+            self.xs[a] = self.X0[a] + self.u[a]
+            self.vs[a] = self.v[a]
 
     @ti.func
     def _viscous_pi(self, a, b, c):
@@ -416,28 +416,27 @@ class SolidSolver:
     @ti.func
     def _momentum_at(self, a, dt):
         """Step 2 for particle a: acceleration, then the central-difference update."""
-        if True:
-            if self.clamped[a] == 0:
-                blk = self.block[a]
-                rho = self.rho0[blk]
-                c = self.c0[blk]
-                acc = self.P[a] @ self.Gsum[a]  # eq. [44]: sum_b (P_a G_ab - P_b G_ba)
-                for k in range(self.nb_start[a], self.nb_start[a + 1]):
-                    b = self.nb[k]
-                    acc -= self.P[b] @ self.Gr[k]
-                    if ti.static(self.viscous):
-                        # -m_b Pi_ab (J F^-T)_ab g_ab; rho0 Pi_ab is a stress
-                        acc -= self.vol * rho * self._viscous_pi(a, b, c) * 0.5 * (self.cof[a] + self.cof[b]) @ self.g[k]
-                if ti.static(self.has_mirror):
-                    g = self.mirror_of[a]
-                    if g >= 0:  # chain rule through U_ghost = -U_a: minus the ghost's own force
-                        for k in range(self.nb_start[g], self.nb_start[g + 1]):
-                            acc += self.P[self.nb[k]] @ self.Gr[k]
-                acc = acc / rho + self.f_fluid[a]
-                hx = 0.5 * self.xi[blk] * dt
-                v = ((1.0 - hx) * self.v[a] + dt * acc) / (1.0 + hx)  # eq. [45]
-                self.v[a] = v
-                self.u[a] += dt * v
+        if self.clamped[a] == 0:
+            blk = self.block[a]
+            rho = self.rho0[blk]
+            c = self.c0[blk]
+            acc = self.P[a] @ self.Gsum[a]  # eq. [44]: sum_b (P_a G_ab - P_b G_ba)
+            for k in range(self.nb_start[a], self.nb_start[a + 1]):
+                b = self.nb[k]
+                acc -= self.P[b] @ self.Gr[k]
+                if ti.static(self.viscous):
+                    # -m_b Pi_ab (J F^-T)_ab g_ab; rho0 Pi_ab is a stress
+                    acc -= self.vol * rho * self._viscous_pi(a, b, c) * 0.5 * (self.cof[a] + self.cof[b]) @ self.g[k]
+            if ti.static(self.has_mirror):
+                g = self.mirror_of[a]
+                if g >= 0:  # chain rule through U_ghost = -U_a: minus the ghost's own force
+                    for k in range(self.nb_start[g], self.nb_start[g + 1]):
+                        acc += self.P[self.nb[k]] @ self.Gr[k]
+            acc = acc / rho + self.f_fluid[a] + self.gravity  # body force: the scene's gravity
+            hx = 0.5 * self.xi[blk] * dt
+            v = ((1.0 - hx) * self.v[a] + dt * acc) / (1.0 + hx)  # eq. [45]
+            self.v[a] = v
+            self.u[a] += dt * v
 
     @ti.kernel
     def _stress(self):
