@@ -2,7 +2,7 @@
 # After 2 s the bottom pressure should be rho g depth within 2 %, the water still and flat.
 name: hydrostatic
 benchmark: hydrostatic
-domain: {min: [-0.05, -0.05], max: [0.55, 0.45]}
+domain: {min: [-0.1, -0.1], max: [0.6, 0.5]}
 resolution: {dx: 0.01}               # 50 x 30 fluid particles
 time: {end: 2.0, cfl: 0.05}          # small Courant number: the contact line at the walls is unstable at 0.2
 fluids:

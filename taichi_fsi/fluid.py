@@ -97,7 +97,7 @@ Geo = ti.types.struct(div_r=float, M=ti.types.matrix(2, 2, float), G=ti.types.ma
                       lap_u=ti.types.vector(2, float), sigma=float)
 Div = ti.types.struct(div=float, diag=float, bdir=float, n_surf=ti.i32)
 Sum = ti.types.struct(s=float, v=ti.types.vector(2, float))
-CG_BLOCK = 4  # CG iterations per kernel launch (launch and read-back overhead dominate small sets)
+CG_BLOCK = 1  # CG iterations per kernel launch (unrolled: 4 cost 35 s of compile time, 1 costs ~9 s)
 Wet = ti.types.struct(ws=float, wsurf=float, u=ti.types.vector(2, float))
 Grad = ti.types.struct(form=float, g=ti.types.vector(2, float), n=ti.types.vector(2, float), rmin=float, vb=ti.types.vector(2, float))
 Ext = ti.types.struct(pw=float, rw=ti.types.vector(2, float), ws=float)
@@ -196,7 +196,8 @@ class FluidSolver:
         self.coupling = None
         if solid is not None:  # METHOD.md 5: solid particles as a moving boundary
             from .coupling import Coupling
-            self.coupling = Coupling(self, solid, Kind.FLUID, Kind.SOLID, PClass.IDLE, cfg.coupling.relaxation)
+            self.coupling = Coupling(self, solid, Kind.FLUID, Kind.SOLID, PClass.IDLE, cfg.coupling.relaxation,
+                                     cfg.coupling.load_neighbours)
         self._init_state(fluid_layout, wall_layout)
         self.last_stats = {"pcg_iters": 0, "pcg_converged": True, "pcg_residual": 0.0}
 

@@ -1,0 +1,173 @@
+"""ISPH fluid (METHOD.md 2): the PPE operator and PCG against analysis, the projection, a still tank.
+
+Coarse and fast: every scene here has at most a few thousand particles.
+"""
+import numpy as np
+import pytest
+
+from taichi_fsi.config import build_scene
+from taichi_fsi.geometry import fluid_layout, wall_layout
+
+
+def _box_scene(n, h_factor=1.3, gravity=(0.0, 0.0), walls=False, extra=None):
+    """A unit square of fluid, n x n particles (optionally in a tank)."""
+    dx = 1.0 / n
+    raw = {"name": "box", "domain": {"min": [-0.2, -0.2], "max": [1.2, 1.2]},
+           "resolution": {"dx": dx, "h_factor": h_factor}, "time": {"end": 1.0}, "gravity": list(gravity),
+           "fluids": {"w": {"shape": {"box": {"min": [0, 0], "max": [1, 1]}}, "initial_pressure": "zero"}},
+           "shifting": {"scheme": "none"},
+           "fluid_solver": {"pcg": {"tol": 1e-10, "max_iter": 5000}}}
+    if walls:
+        raw["walls"] = {"t": {"shape": {"box_outline": {"min": [0, 0], "max": [1, 1.0]}}, "open_top": True}}
+    raw.update(extra or {})
+    return build_scene(raw)
+
+
+def _solver(cfg):
+    from taichi_fsi.fluid import FluidSolver
+    return FluidSolver(cfg, fluid_layout(cfg), wall_layout(cfg))
+
+
+_SOLVERS = {}
+
+
+def _tank(n):
+    """A unit square of water, n x n, in a tank (walls on three sides); one solver per n for the
+    whole module (each FluidSolver compiles its own kernels)."""
+    if n not in _SOLVERS:
+        cfg = _box_scene(n, h_factor=1.3, walls=True,
+                         extra={"fluids": {"w": {"shape": {"box": {"min": [0, 0], "max": [1, 1]}},
+                                                 "initial_pressure": "zero", "dynamic_viscosity": 0.0}}})
+        _SOLVERS[n] = _solver(cfg)
+    return _SOLVERS[n]
+
+
+def _set_poisson_problem(fs, dirichlet, rhs, p_dirichlet):
+    """Classes: Dirichlet where `dirichlet` (values p_dirichlet), interior elsewhere; b = rhs (+ Dirichlet)."""
+    from taichi_fsi.fluid import Kind, PClass
+    cls = np.where(dirichlet, int(PClass.SURFACE), int(PClass.INTERIOR)).astype(np.int32)
+    cls[fs.kind.to_numpy()[:fs.n] != int(Kind.FLUID)] = int(PClass.IDLE)  # walls out of the problem
+    fs.cls.from_numpy(_pad(cls, fs.cls.shape[0]))
+    fs.p.from_numpy(_pad(np.where(dirichlet, p_dirichlet, 0.0), fs.p.shape[0]))
+    # b from the kernel (Dirichlet values included), then replace the divergence part by rhs
+    fs.us.fill(0.0)
+    fs._divergence(1.0)
+    b = fs.b.to_numpy()[:fs.n]
+    fs.b.from_numpy(_pad(np.where(dirichlet, 0.0, b + rhs), fs.b.shape[0]))
+    fs.red[3] = float(np.sum(fs.b.to_numpy() ** 2))
+
+
+def _pad(a, n):
+    out = np.zeros((n,) + a.shape[1:], a.dtype)
+    out[:len(a)] = a
+    return out
+
+
+def _manufactured_error(n):
+    """-lap phi = f on the unit square, phi = sin(pi x) sin(pi y) (+ x y), Dirichlet on 3 outer layers."""
+    fs = _tank(n)
+    fs.x.from_numpy(fs.x.to_numpy())  # positions are the lattice (nothing has moved)
+    fs._rebuild()
+    x = fs.xs.to_numpy()[:fs.n]
+    phi = np.sin(np.pi * x[:, 0]) * np.sin(np.pi * x[:, 1]) + x[:, 0] * x[:, 1]
+    f = 2 * np.pi ** 2 * np.sin(np.pi * x[:, 0]) * np.sin(np.pi * x[:, 1])
+    edge = np.minimum.reduce([x[:, 0], x[:, 1], 1 - x[:, 0], 1 - x[:, 1]])
+    dirichlet = edge < 3.0 / n  # 3 outer layers (walls lie outside: edge < 0, made IDLE)
+    _set_poisson_problem(fs, dirichlet, fs.rho * f, fs.rho * phi)  # A is rho * (-lap)
+    fs.p.from_numpy(_pad(np.where(dirichlet, fs.rho * phi, 0.0), fs.p.shape[0]))
+    it, rel, ok = fs.solve_pressure()
+    assert ok, (it, rel)
+    p = fs.p.to_numpy()[:fs.n] / fs.rho
+    inner = ~dirichlet
+    return np.max(np.abs(p[inner] - phi[inner])) / np.max(np.abs(phi))
+
+
+def test_pcg_solves_manufactured_poisson_and_error_falls_with_dx():
+    e1 = _manufactured_error(16)
+    e2 = _manufactured_error(32)
+    assert e2 < 0.02
+    assert e2 < 0.5 * e1, (e1, e2)
+
+
+def test_matrix_free_operator_is_symmetric_and_positive():
+    fs = _tank(16)
+    cfg = fs.cfg
+    rng = np.random.default_rng(1)
+    # jitter the particles so the lattice symmetry does not hide an asymmetry
+    from taichi_fsi.fluid import Kind
+    x = fs.x.to_numpy()
+    fluid = fs.kind.to_numpy() == int(Kind.FLUID)
+    x[fluid] += rng.uniform(-0.15, 0.15, size=(fluid.sum(), 2)) * cfg.dx
+    fs.x.from_numpy(x)
+    fs.xs.from_numpy(x)
+    fs._rebuild()
+    fs._geometry(1e-3)
+    fs._divergence(1e-3)
+    unknown = np.isin(fs.cls.to_numpy()[:fs.n], [0, 1, 3])
+    assert unknown.sum() > 0.5 * fs.n_fluid
+    a = rng.normal(size=fs.n) * unknown
+    b = rng.normal(size=fs.n) * unknown
+    Aa = fs.apply_operator(a)
+    Ab = fs.apply_operator(b)
+    assert abs(b @ Aa - a @ Ab) < 1e-10 * abs(b @ Aa)
+    assert a @ Aa > 0 and b @ Ab > 0
+
+
+def test_projection_drives_divergence_of_random_field_down():
+    """A smooth random velocity field (random low modes) in the tank: interior div u falls >= 30x."""
+    fs = _tank(32)
+    from taichi_fsi.fluid import Kind
+    rng = np.random.default_rng(2)
+    x = fs.x.to_numpy()[:fs.n]
+    v = np.zeros((fs.n, 2))
+    for _ in range(6):
+        k = rng.integers(1, 3, size=2)
+        ph = rng.uniform(0, 2 * np.pi, size=2)
+        amp = rng.normal(size=2) * 0.01
+        v[:, 0] += amp[0] * np.sin(np.pi * k[0] * x[:, 0] + ph[0]) * np.cos(np.pi * k[1] * x[:, 1])
+        v[:, 1] += amp[1] * np.cos(np.pi * k[1] * x[:, 0]) * np.sin(np.pi * k[0] * x[:, 1] + ph[1])
+    fluid = fs.kind.to_numpy()[:fs.n] == int(Kind.FLUID)
+    v[~fluid] = 0.0
+    fs.v.from_numpy(_pad(v, fs.v.shape[0]))
+
+    inner = fluid & np.all((x > 0.25) & (x < 0.75), axis=1)  # away from walls and surface
+
+    def div_rms():
+        fs._geometry(0.0)  # u* = u (no gravity, no viscosity, dt = 0)
+        fs._classify_boundary()
+        fs._divergence(1.0)  # b = -rho div u
+        return np.sqrt(np.mean(fs.b.to_numpy()[:fs.n][inner] ** 2)) / fs.rho
+
+    d0 = div_rms()
+    fs._geometry(1e-6)
+    fs._classify_boundary()
+    fs._divergence(1e-6)
+    fs.solve_pressure()
+    fs._finish_pressure()
+    # u^{n+1} at r* (no advection): apply the correction without moving
+    x_before = fs.x.to_numpy()
+    fs._correct_advect(1e-6)
+    fs.x.from_numpy(x_before)
+    d1 = div_rms()
+    # an approximate projection (Morris Laplacian, not div of the discrete gradient): ~70x at dx = 1/32
+    assert d1 < d0 / 30.0, (d0, d1)
+
+
+def test_coarse_hydrostatic_tank_keeps_bottom_pressure_and_has_no_solid(scene_path):
+    """Fluid-only scene: no solid stage or fields. Still water, dx = 2 cm, 0.3 s: the bottom
+    pressure stays within 5 % of rho g (H - y) and the water (nearly) still."""
+    from taichi_fsi.simulation import Simulation
+    sim = Simulation.from_scene(scene_path("hydrostatic"),
+                                overrides={"time.end": 0.3, "resolution.dx": 0.02})
+    assert "solid" not in sim.stages
+    assert sim.particle_counts()["solid"] == 0
+    assert sim.solid is None
+    summary = sim.run()
+    assert "solid" not in sim.particles()
+    assert summary["status"] == "ok", summary["message"]
+    m = summary["metrics"]
+    # P = 0 sits on the top particle row, dx/2 below the true surface: a first-order bias of
+    # 0.5 dx / H = 3.3 % here (measured 3.8 %)
+    assert m["p_bottom_error"] < 0.05, m
+    assert m["max_speed_over_sqrt_gH"] < 0.02, m
+    assert m["particles_lost"] == 0
