@@ -3,15 +3,16 @@
 # Calibration and convergence table: docs/oscillating_plate.md.
 name: oscillating_plate
 benchmark: oscillating_plate
-domain: {min: [-0.03, -0.06], max: [0.23, 0.06]}   # frames: the plate swings by +-23 mm
+domain: {min: [-0.05, -0.06], max: [0.3, 0.06]}   # frames: the plate swings by +-23 mm
 resolution: {dx: 0.002}            # 10 particles through the thickness
 time: {end: 1.0, cfl: 0.2}
 gravity: [0.0, 0.0]
 solids:
   plate:
     shape: {box: {min: [0.0, -0.01], max: [0.2, 0.01]}}
-    # 12 mm deep: the ghosts cover the 2h = 2.4 dx support at dx = 4, 2 and 1 mm
-    clamp: {box: {min: [-0.012, -0.01], max: [0.0, 0.01]}}
+    # 8 mm deep: mirror ghosts fill the 2h = 2.4 dx support at dx <= 3.3 mm (at dx = 4 mm give
+    # clamp.box.min=[-0.012,-0.01], as the convergence command in docs/oscillating_plate.md does)
+    clamp: {box: {min: [-0.008, -0.01], max: [0.0, 0.01]}}
     clamp_condition: mirror          # U = 0 on the clamp face (fixed: 1.7 % longer period at dx = 2 mm)
     material: {density: 1000, bulk_modulus: 3.25e6, poisson: 0.3975}
     initial_velocity: {cantilever_mode: {kL: 1.875, V0: 0.01}}

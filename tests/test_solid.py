@@ -157,7 +157,8 @@ def test_a_free_body_keeps_its_momentum_to_rounding(scene_path):
 @pytest.mark.parametrize("clamp", ["fixed", "mirror"])
 def test_coarse_plate_period_amplitude_and_energy_against_thin_plate_theory(scene_path, clamp):
     sim = Simulation.from_scene(scene_path("oscillating_plate"), render=False, overrides={
-        "resolution.dx": DX, "time.end": 0.28, "solids.plate.clamp_condition": clamp})
+        "resolution.dx": DX, "time.end": 0.28, "solids.plate.clamp_condition": clamp,
+        "solids.plate.clamp.box.min": [-0.012, -0.01]})  # 3 layers: the ghosts fill the 2.4 dx support
     summary = sim.run()
     assert summary["status"] == "ok", summary["message"]
     assert summary["stages"] == ["solid"]
