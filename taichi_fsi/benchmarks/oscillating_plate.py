@@ -122,8 +122,13 @@ def metrics(cfg, probes, sim):
     if sim is not None and sim.solid is not None:
         out["solid_particles"] = int(sim.solid.n)
         out["solid_steps"] = int(sim.solid.steps)
-        if sim.t > 0:  # wall seconds of solid work per 0.1 s simulated (the paper's speed unit)
-            out["solid_wall_s_per_0p1s"] = float(sim.timers.get("solid", 0.0) / sim.t * 0.1)
+        # wall seconds of solid work per 0.1 s simulated (the paper's speed unit), without the first
+        # outer step, which holds the JIT compilation
+        first = sim.timers.get("first_step", 0.0)
+        t_run = sim.t - (sim.last_dt or 0.0) if first else sim.t
+        if t_run > 0:
+            out["solid_wall_s_per_0p1s"] = float(max(sim.timers.get("solid", 0.0) - first, 0.0) / t_run * 0.1)
+        out["solid_first_step_s"] = float(first)
     hist = np.asarray(getattr(sim.solid, "energy_history", []) if sim is not None and sim.solid is not None else [])
     if len(hist) >= 2:
         e = hist[:, 1] + hist[:, 2]
