@@ -324,6 +324,11 @@ class SolidSolverConfig:
 class CouplingConfig:
     pressure_load: str = opt("eq47", "fluid load on the solid: eq47 (symmetric pressure gradient of eq. [47])",
                              choices=("eq47",))
+    load_neighbours: str = opt("fluid", "neighbours in the eq. [47] load sum: fluid (fluid-solid pairs only: the pressure acts "
+                               "on the wetted surface, each pair's force equal and opposite) or fluid_and_solid (METHOD.md's "
+                               "literal fluid U solid: adds solid-solid pair terms that cancel per body but load the wet "
+                               "layer against the dry interior, which makes the surface particles ring)",
+                               choices=("fluid", "fluid_and_solid"))
     relaxation: float = opt(0.3, "under-relaxation omega of the fluid load on the solid, f = omega f_new + (1 - omega) f_old "
                             "per fluid step (1: plain explicit coupling, unstable for light bodies: added-mass ratio "
                             "m_a/m_s > 1 needs omega < 4/(2 + m_a/m_s))", "", cfl_range)

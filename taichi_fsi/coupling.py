@@ -8,8 +8,13 @@ particles (their ``oid - solid_offset`` is the index in the SolidSolver). Per fl
    term, and they are unknowns of the pressure Poisson equation exactly like wall particles.
 2. (fluid projection step, in FluidSolver.step)
 3. ``load``: after the PPE, the pressure load on each solid particle s (eq. [47])
-       a_(F->S),s = -(1/rho_s) sum_k V_k (p_s + p_k) grad W_sk,   k in fluid U solid neighbours,
-   written into ``solid.f_fluid`` and held over the solid sub-steps (multi-rate stepping, eq. [48]).
+       a_(F->S),s = -(1/rho_s) sum_k V_k (p_s + p_k) grad W_sk,
+   k over the fluid neighbours (``coupling.load_neighbours: fluid``, default) or, as METHOD.md
+   writes it, over fluid U solid neighbours (``fluid_and_solid``). The solid-solid terms cancel in
+   a body's net force but push the wet surface layer against the dry interior, whose particles
+   carry no pressure (out of the solve); with them a plate in still water rings at the particle
+   scale and goes unstable within 0.05 s (tests/test_coupling.py), so the default keeps the
+   pressure on the wetted surface only. The load is written into ``solid.f_fluid`` and held over the solid sub-steps (multi-rate stepping, eq. [48]).
    The fluid particle i receives ``-(1/rho) V (p_i + p_s) grad W_is`` from each solid neighbour in
    its own symmetric pressure gradient, so the pair forces are equal and opposite
    (m_i = rho V, m_s = rho_s V): the momentum exchange balances to rounding (normal stress
@@ -33,8 +38,9 @@ from .sph_kernel import SUPPORT, grad_w
 
 @ti.data_oriented
 class Coupling:
-    def __init__(self, fluid, solid, kind_fluid, kind_solid, idle_class, relaxation=1.0):
+    def __init__(self, fluid, solid, kind_fluid, kind_solid, idle_class, relaxation=1.0, load_neighbours="fluid"):
         self.omega = float(relaxation)
+        self.with_solid = load_neighbours == "fluid_and_solid"
         self.f = fluid
         self.s = solid
         self.KF = int(kind_fluid)
@@ -59,7 +65,8 @@ class Coupling:
     def _pair_load(self, i, j, acc: ti.template()):
         f = self.f
         rab = f.xs[i] - f.xs[j]
-        if j != i and rab.norm_sqr() < (SUPPORT * f.h) ** 2 and (f.kind[j] == self.KF or f.kind[j] == self.KS):
+        near = j != i and rab.norm_sqr() < (SUPPORT * f.h) ** 2
+        if near and (f.kind[j] == self.KF or (ti.static(self.with_solid) and f.kind[j] == self.KS)):
             acc += f.V * (f.p[i] + f.p[j]) * grad_w(rab, f.h)  # eq. [47]
 
     @ti.kernel

@@ -23,6 +23,8 @@ def _tank_with_plate(E=2.0e6, depth=0.12, height=0.06, end=0.1, **extra):
         "shifting": {"scheme": "none"},
         "output": {"every": 0.05},
     }
+    if height < depth:  # water over the plate too
+        raw["fluids"]["over"] = {"shape": {"box": {"min": [0.108, height], "max": [0.132, depth]}}}
     raw.update(extra)
     return Simulation(build_scene(raw), raw, render=False)
 
@@ -37,7 +39,7 @@ def test_a_clamped_plate_in_still_water_with_equal_depth_on_both_sides_stays_at_
 
 
 def test_fluid_force_on_the_solid_is_minus_the_solid_force_on_the_fluid_at_every_step():
-    sim = _tank_with_plate(end=1.0, fluids=None) if False else _tank_with_plate(end=1.0)
+    sim = _tank_with_plate(end=1.0)
     worst = 0.0
     for _ in range(15):
         sim.step()
