@@ -214,7 +214,10 @@ def initial_velocity(cfg: SceneConfig, x, block, clamped):
     return v
 
 
-STEPS_PER_LAUNCH = 4
+# Steps per kernel launch. 1: one launch per step (both passes in one kernel). 4 saves another ~20 %
+# of the step time at ~1,000 particles (Taichi's Python-side launch cost is ~50 us) but compiles
+# ~5 s longer (the passes are unrolled), which only pays off beyond a few simulated seconds.
+STEPS_PER_LAUNCH = 1
 
 
 @ti.data_oriented
@@ -458,8 +461,7 @@ class SolidSolver:
         return self.cfg.solid_solver.dt_safety * self.h / self.c_p
 
     def advance(self, dt_s: float, nsub: int):
-        """nsub central-difference steps of dt_s, STEPS_PER_LAUNCH steps per kernel launch (the
-        Python cost of a launch, ~50 us, is larger than a step's work at these sizes)."""
+        """nsub central-difference steps of dt_s, STEPS_PER_LAUNCH steps per kernel launch."""
         nsub = int(nsub)
         for _ in range(nsub // STEPS_PER_LAUNCH):
             self._steps(dt_s, STEPS_PER_LAUNCH)
