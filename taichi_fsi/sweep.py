@@ -128,7 +128,7 @@ def write_table(out, params, results):
         for m, v in r["summary"].get("metrics", {}).items():
             if isinstance(v, (int, float)) and m not in metric_names:
                 metric_names.append(m)
-    cols = keys + ["status", "message", "wall_time_s", "folder"] + metric_names
+    cols = keys + ["status", "message", "wall_time_s", "steps", "pcg_mean_iters", "folder"] + metric_names
     buf = io.StringIO()
     w = csv.writer(buf)
     w.writerow(cols)
@@ -136,7 +136,8 @@ def write_table(out, params, results):
     for r in results:
         s = r["summary"]
         row = {**{k: r["point"][k] for k in keys}, "status": s.get("status"), "message": s.get("message", ""),
-               "wall_time_s": s.get("wall_time_s"), "folder": Path(r["out"]).name}
+               "wall_time_s": s.get("wall_time_s"), "steps": s.get("steps", ""),
+               "pcg_mean_iters": s.get("pcg", {}).get("mean_iters", ""), "folder": Path(r["out"]).name}
         for m in metric_names:
             row[m] = s.get("metrics", {}).get(m, "")
         rows.append(row)
@@ -151,7 +152,7 @@ def plot_metrics(out, params, rows):
     import matplotlib.pyplot as plt
     keys = [k for k, _ in params]
     xkey = keys[0]
-    metric_names = [c for c in (rows[0] if rows else {}) if c not in keys + ["status", "message", "folder"]]
+    metric_names = [c for c in (rows[0] if rows else {}) if c not in keys + ["status", "message", "folder", "steps"]]
     paths = []
     for m in metric_names:
         fig, ax = plt.subplots(figsize=(6, 4), dpi=110)
