@@ -496,19 +496,24 @@ class FluidSolver:
         c = self.cls[i]
         return c != PClass.SURFACE and c != PClass.IDLE
 
+    @ti.func
+    def _apply_row(self, i, beta):
+        """Row i of the matrix-free product: dn_i = z_i + beta d_i, q_i = (A dn)_i; returns dn_i q_i."""
+        di = self.z[i] + beta * self.d[i]
+        self.dn[i] = di
+        acc = Sum(s=0.0, v=ti.Vector([di, beta]))
+        self.grid.for_each_neighbor(i, self.xs[i], self._pair_apply, acc)
+        acc.s += self.dshift[i] * di
+        self.q[i] = acc.s
+        return di * acc.s
+
     @ti.kernel
     def _apply(self, beta: float):
         """dn = z + beta d on unknowns; q = A dn; red[0] = dn . q (matrix-free, eq. [12])."""
         self.red[0] = 0.0
         for i in range(self.n):
             if self._unknown(i):
-                di = self.z[i] + beta * self.d[i]
-                self.dn[i] = di
-                acc = Sum(s=0.0, v=ti.Vector([di, beta]))
-                self.grid.for_each_neighbor(i, self.xs[i], self._pair_apply, acc)
-                acc.s += self.dshift[i] * di
-                self.q[i] = acc.s
-                self.red[0] += di * acc.s
+                self.red[0] += self._apply_row(i, beta)
             else:
                 self.dn[i] = 0.0
                 self.q[i] = 0.0
@@ -548,13 +553,7 @@ class FluidSolver:
             self.red[0] = 0.0
             for i in range(self.n):  # q = A (z + beta d)
                 if act == 1 and self._unknown(i):
-                    di = self.z[i] + beta * self.d[i]
-                    self.dn[i] = di
-                    acc = Sum(s=0.0, v=ti.Vector([di, beta]))
-                    self.grid.for_each_neighbor(i, self.xs[i], self._pair_apply, acc)
-                    acc.s += self.dshift[i] * di
-                    self.q[i] = acc.s
-                    self.red[0] += di * acc.s
+                    self.red[0] += self._apply_row(i, beta)
             alpha = 0.0
             if act == 1:
                 if self.red[0] > 0.0:
