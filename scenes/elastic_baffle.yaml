@@ -17,6 +17,7 @@ solids:
     shape: {box: {min: [0.286, 0.0], max: [0.298, 0.08]}}
     clamp: {box: {min: [0.286, -0.0096], max: [0.298, 0.0]}}
     material: {density: 2500, youngs_modulus: 1.0e6, poisson: 0.0}
+fluid_solver: {pcg: {tol: 1.0e-4, max_iter: 500}}
 probes:
   baffle_tip: {kind: solid_point, body: baffle, at: [0.286, 0.08]}
 output:

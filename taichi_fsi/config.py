@@ -329,7 +329,7 @@ class CouplingConfig:
                                "literal fluid U solid: adds solid-solid pair terms that cancel per body but load the wet "
                                "layer against the dry interior, which makes the surface particles ring)",
                                choices=("fluid", "fluid_and_solid"))
-    relaxation: float = opt(0.3, "under-relaxation omega of the fluid load on the solid, f = omega f_new + (1 - omega) f_old "
+    relaxation: float = opt(0.1, "under-relaxation omega of the fluid load on the solid, f = omega f_new + (1 - omega) f_old "
                             "per fluid step (1: plain explicit coupling, unstable for light bodies: added-mass ratio "
                             "m_a/m_s > 1 needs omega < 4/(2 + m_a/m_s))", "", cfl_range)
 

@@ -739,6 +739,19 @@ class FluidSolver:
         if self.coupling is not None:
             self.coupling.sync_in()
 
+    # ---- checkpoint ----------------------------------------------------------------------------
+    def state_fields(self) -> dict:
+        """The integrated state (in its current cell order) for checkpoint / resume; scratch fields
+        are recomputed by the next step."""
+        return {f"state{i}": f for i, f in enumerate(self._state)}  # the fields rebuild() permutes
+
+    def state_scalars(self) -> dict:
+        return {"u_max": self.u_max, "nu_t_max": self.nu_t_max}
+
+    def load_state_scalars(self, d):
+        self.u_max = float(d["u_max"])
+        self.nu_t_max = float(d["nu_t_max"])
+
     # ---- queries --------------------------------------------------------------------------------
     def max_dt(self) -> float:
         cfg = self.cfg
