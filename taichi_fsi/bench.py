@@ -40,9 +40,9 @@ CASES = {
     "oscillating_plate": Case("oscillating_plate", "period_error", (0.004, 0.002, 0.001), 1.0,
                               options={"default": [], "f32": []}, precision={"f32": "f32"},
                               quick_dxs=(0.004, 0.002), quick_end=0.6),
-    "dam_break": Case("dam_break", "front_rms_error", (0.0146, 0.0073, 0.00487), 0.4,
-                      options={"paper_shift": ["shifting.scheme=paper"], "no_shift": ["shifting.scheme=none"]},
-                      quick_dxs=(0.0146, 0.0073), quick_end=0.3),
+    "dam_break": Case("dam_break", "front_rms_error", (0.0073, 0.00487, 0.00365), 0.27,
+                      options={"no_shift": ["shifting.scheme=none"], "paper_shift": ["shifting.scheme=paper"]},
+                      quick_dxs=(0.0073, 0.00487), quick_end=0.25),
     "hydrostatic": Case("hydrostatic", "p_bottom_error", (0.02, 0.01), 1.0, quick_dxs=(0.02,), quick_end=0.5),
 }
 
@@ -135,6 +135,14 @@ def run_bench(out=None, scenes=None, quick=False, log=print):
     return rows
 
 
+def replot(out):
+    """Remake the Pareto plots from an existing results.csv."""
+    with open(Path(out) / "results.csv") as f:
+        rows = list(csv.DictReader(f))
+    return [pareto_plot(out, name, [r for r in rows if r["scene"] == name], CASES[name].main_error)
+            for name in sorted({r["scene"] for r in rows}) if name in CASES]
+
+
 def write_results(out, rows):
     from .output import atomic_write_text
     metric_cols = []
@@ -157,7 +165,7 @@ def pareto_plot(out, scene, rows, metric):
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(figsize=(6, 4.2), dpi=110)
     for opt in sorted({r["option_set"] for r in rows}):
-        pts = sorted([(r["wall_warm_s"], abs(r[metric]), r["dx"]) for r in rows
+        pts = sorted([(float(r["wall_warm_s"]) - float(r["render_s"]), abs(float(r[metric])), float(r["dx"])) for r in rows
                       if r["option_set"] == opt and r.get("status") == "ok" and metric in r])
         if not pts:
             continue
@@ -166,7 +174,7 @@ def pareto_plot(out, scene, rows, metric):
             ax.annotate(f"dx={dx * 1000:g} mm", (wt, 100 * e), fontsize=7, xytext=(3, 3), textcoords="offset points")
     ax.set_xscale("log")
     ax.set_yscale("log")
-    ax.set_xlabel("wall time [s] (2-core CPU, compile excluded)")
+    ax.set_xlabel("wall time [s] (2-core CPU; compile and rendering excluded)")
     ax.set_ylabel(f"{metric} [%]")
     ax.set_title(f"{scene}: run time against error")
     ax.grid(alpha=0.3, which="both")
