@@ -4,7 +4,7 @@ name: hydrostatic
 benchmark: hydrostatic
 domain: {min: [-0.1, -0.1], max: [0.6, 0.5]}
 resolution: {dx: 0.01}               # 50 x 30 fluid particles
-time: {end: 2.0, cfl: 0.05}          # small Courant number: the contact line at the walls is unstable at 0.2
+time: {end: 2.0, cfl: 0.2}
 fluids:
   water:
     shape: {box: {min: [0.0, 0.0], max: [0.5, 0.3]}}
@@ -17,7 +17,7 @@ walls:
 fluid_solver:
   pcg: {tol: 1.0e-6, max_iter: 500}
   pressure_gradient: hybrid        # corrected difference at the surface: a still surface row balances
-shifting: {scheme: none}             # taichi_fsi/shifting.py is not written yet
+shifting: {scheme: paper}            # without shifting the contact lines at the walls go unstable (docs/fluid.md)
 probes:
   p_bottom: {kind: pressure, at: [0.25, 0.005]}
 output: {every: 0.05, frames: false, video: false, snapshots: [2.0]}

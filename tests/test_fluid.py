@@ -158,7 +158,8 @@ def test_coarse_hydrostatic_tank_keeps_bottom_pressure_and_has_no_solid(scene_pa
     pressure stays within 5 % of rho g (H - y) and the water (nearly) still."""
     from taichi_fsi.simulation import Simulation
     sim = Simulation.from_scene(scene_path("hydrostatic"),
-                                overrides={"time.end": 0.3, "resolution.dx": 0.02})
+                                overrides={"time.end": 0.3, "resolution.dx": 0.02, "time.cfl": 0.05,
+                                           "shifting.scheme": "none"})  # the fluid solver alone
     assert "solid" not in sim.stages
     assert sim.particle_counts()["solid"] == 0
     assert sim.solid is None
