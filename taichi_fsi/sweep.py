@@ -105,7 +105,7 @@ def run_sweep(scene, params, overrides=(), jobs=2, out=None, scheduler=None, arc
     if scheduler:
         client = Client(scheduler)
     else:
-        cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=None)
+        cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=":0")
         client = Client(cluster)
     try:
         futures = [client.submit(run_point, str(scene), list(overrides), p, str(out / point_name(p)), arch,

@@ -29,10 +29,14 @@ def test_a_solid_1000_times_stiffer_with_a_fixed_substep_count_stops_with_a_time
 def test_a_nan_planted_in_a_velocity_is_caught_with_particle_and_position(tmp_path):
     sim = Simulation.from_scene(PLATE, overrides=COARSE, out_dir=tmp_path, render=False)
     sim.run(until=0.005)
+    steps = sim.steps
     sim.solid.v[7] = [math.nan, 0.0]
     s = sim.run()
     assert s["status"] == "unstable"
-    assert "solid particle 7" in s["message"] and "at (" in s["message"] and "t = " in s["message"]
+    # caught at the first check after the plant (it has spread to the neighbours by then, and the
+    # message names one of the particles it reached, with its position, and the step and time)
+    assert "solid particle" in s["message"] and "at (" in s["message"] and "non-finite" in s["message"]
+    assert f"at step {steps + 1}," in s["message"] and "t = " in s["message"]
     st = np.load(tmp_path / "last_good_state.npz")
     assert np.all(np.isfinite(st["solid/v"])) and float(st["t"]) <= 0.005 + 1e-12
 
