@@ -106,3 +106,72 @@ def test_free_surface_particles_never_move_along_their_normal():
     along = np.abs(np.einsum("ij,ij->i", d["dr"][fs], d["n"][fs]))
     assert along.max() < 1e-12 * DX + 1e-15
     assert np.abs(d["dr"][fs]).max() > 0  # they do move tangentially
+
+
+# ---- ablation metrics (taichi_fsi/benchmarks/_surface_metrics.py), same for every scheme -----------
+from taichi_fsi.benchmarks import _surface_metrics as sm  # noqa: E402
+
+
+def test_pair_grid_finds_exactly_the_brute_force_pairs():
+    x = np.random.default_rng(1).uniform(0, 0.2, (600, 2))
+    i, j = sm._pairs(x, 0.024)
+    d = np.linalg.norm(x[:, None] - x[None], axis=-1)
+    bi, bj = np.nonzero(np.triu(d < 0.024, 1))
+    found = set(zip(np.minimum(i, j).tolist(), np.maximum(i, j).tolist()))
+    assert len(found) == len(i) and found == set(zip(bi.tolist(), bj.tolist()))  # each pair once
+
+
+def test_detached_counts_lone_particles_and_droplets_off_the_body_for_any_layout():
+    h = 1.2 * DX
+    x = np.stack(np.meshgrid(np.arange(20), np.arange(10)), -1).reshape(-1, 2) * DX
+    assert sm.detached(x, h) == {"detached": 0, "detached_off_body": 0}
+    lone = [[0.5, 0.5], [0.6, 0.1]]
+    droplet = [[0.8, 0.8], [0.8 + DX, 0.8], [0.8, 0.8 + DX]]
+    assert sm.detached(np.vstack([x, lone, droplet]), h) == {"detached": 2, "detached_off_body": 5}
+
+
+def test_noise_about_the_moving_average_ignores_a_slow_drift_and_measures_white_noise():
+    t = np.arange(0, 2.0, 1e-4)
+    drift = 1000 + 50 * t + 20 * np.sin(2 * np.pi * t)  # slow against the 0.05 s window
+    assert sm.noise_about_moving_average(t, drift)[0] < 0.1  # the window curvature of the sine: 0.06
+    noise = np.random.default_rng(2).normal(0, 3.0, len(t))
+    s, n = sm.noise_about_moving_average(t, drift + noise)
+    assert abs(s - 3.0) < 0.1 and n > 0.9 * len(t)
+
+
+def test_a_lattice_block_has_a_sharp_surface_and_a_ragged_one_does_not():
+    f, d = _block()
+    div_r = f.shift.div_r.to_numpy()[:f.n][f._ordered()]  # the same div r as the fluid's eq. [21]
+    sharp = sm.surface_sharpness(div_r, 1.4, 0.2)
+    assert sharp["n_free_surface"] == 2 * (20 + 10) - 4 and sharp["surface_band_ratio"] == 0
+    rng = np.random.default_rng(3)
+    f, d = _block(perturb=lambda x: x + 0.3 * DX * rng.uniform(-1, 1, x.shape))
+    div_r = f.shift.div_r.to_numpy()[:f.n][f._ordered()]
+    assert sm.surface_sharpness(div_r, 1.4, 0.2)["surface_band_ratio"] > 0
+
+
+def test_shifter_classes_agree_with_the_fluid_solve_at_the_contact_lines_of_a_tank():
+    """Dry wall particles (above the water line) are air for the fluid's div r; the Shifter must see
+    the same div r, so the contact-line particle the pressure solve holds at P = 0 is free surface
+    here too (with all walls counted it came out near-surface and got a full, normal shift)."""
+    from taichi_fsi.fluid import PClass
+    raw = {"name": "t", "domain": {"min": [-0.1, -0.1], "max": [0.3, 0.3]}, "resolution": {"dx": DX},
+           "time": {"end": 1.0},
+           "fluids": {"w": {"shape": {"box": {"min": [0, 0], "max": [0.12, 0.08]}}}},
+           "walls": {"tank": {"shape": {"box_outline": {"min": [0, 0], "max": [0.12, 0.16]}}, "open_top": True}},
+           "shifting": {"scheme": "paper"}}
+    cfg = build_scene(raw)
+    f = FluidSolver(cfg, fluid_layout(cfg), wall_layout(cfg))
+    f._geometry(0.0)  # the fluid's div r and classes on the wet / dry verdict the Shifter reads
+    f.shift.classify()
+    inv = f._ordered()
+    fluid = f.kind.to_numpy()[:f.n][inv] == 0
+    cls = f.shift.cls.to_numpy()[:f.n][inv][fluid]
+    x = f.x.to_numpy()[:f.n][inv][fluid]
+    surf = f.cls.to_numpy()[:f.n][inv][fluid] == PClass.SURFACE
+    np.testing.assert_allclose(f.shift.div_r.to_numpy()[:f.n][inv][fluid],
+                               f.div_r.to_numpy()[:f.n][inv][fluid], atol=1e-9)
+    corner = (x[:, 1] > 0.07) & ((x[:, 0] < 0.01) | (x[:, 0] > 0.11))  # the two contact-line particles
+    assert corner.sum() == 2 and np.all(surf[corner])
+    assert np.all(cls[surf] == ShiftClass.FREE_SURFACE)
+    assert np.all(cls[~surf] != ShiftClass.FREE_SURFACE)

@@ -4,10 +4,16 @@ Non-dimensional surge front Z = x_front / a against T = t sqrt(2 g / a). Referen
 Oka's experiment (``reference/dam_break_2d/koshizuka_oka1996_front_exp.csv``) and Martin & Moyce's
 n^2 = 2 series. ``front_rms_error``: RMS over the reference points (inside the simulated span and
 before the front reaches the far wall, Z < 4 - 0.05) of (Z_sim - Z_ref) / Z_ref.
+Shifting ablation (issue 5, definitions in ``_surface_metrics``): ``p_wall_noise`` (std of p_wall about
+its centred 0.05 s moving average, in Pa, over the samples from the first one where the probe is wet,
+p_wall != 0, ``p_wall_wet_from`` in s; nan when the wet span is shorter than one window),
+``detached``, ``detached_off_body``, ``n_free_surface``, ``n_surface_band``, ``surface_band_ratio``,
+``surface_layer_rows``.
 """
 import numpy as np
 
 from ..reference import load
+from ._surface_metrics import noise_about_moving_average, shifting_metrics
 
 REFS = {"Koshizuka & Oka 1996 (exp.)": "dam_break_2d/koshizuka_oka1996_front_exp.csv",
         "Martin & Moyce 1952, a = 2.25 in": "dam_break_2d/martin_moyce1952_front_n2_a2.25in.csv",
@@ -50,6 +56,15 @@ def metrics(cfg, probes, sim):
         out[key + "_points"] = n
     if "p_wall" in probes:
         out["p_wall_max"] = float(np.max(probes["p_wall"]))
+        p = probes["p_wall"]
+        wet = np.flatnonzero(p != 0.0)
+        if len(wet):
+            t0 = float(probes["t"][wet[0]])
+            out["p_wall_wet_from"] = t0
+            noise, n = noise_about_moving_average(probes["t"], p, t_from=t0)
+            out["p_wall_noise"] = noise
+            out["p_wall_noise_samples"] = n
+    out.update(shifting_metrics(cfg, sim))
     return out
 
 

@@ -4,8 +4,14 @@ Theory: p = rho |g| (H - y) at the probe height y, H the water depth; at rest th
 Metrics: ``p_bottom_error`` (relative, time-mean over the last 10 % of the run), ``p_bottom_theory``,
 ``max_speed`` (largest fluid particle speed at the end) and ``max_speed_over_sqrt_gH``,
 ``surface_rms`` (RMS height of the top particle layer about its mean, in dx), ``particles_lost``.
+Shifting ablation (issue 5, definitions in ``_surface_metrics``): ``p_bottom_noise`` (std of p_bottom
+about its centred 0.05 s moving average, in Pa; ``p_bottom_noise_rel`` the same over the theory),
+``detached``, ``detached_off_body``, ``n_free_surface``, ``n_surface_band``, ``surface_band_ratio``,
+``surface_layer_rows``, ``surface_span_dx`` (highest minus lowest top-layer particle, in dx).
 """
 import numpy as np
+
+from ._surface_metrics import noise_about_moving_average, shifting_metrics
 
 
 def _water(cfg):
@@ -29,6 +35,10 @@ def metrics(cfg, probes, sim):
     tail = t >= 0.9 * t[-1]
     out["p_bottom_final"] = float(np.mean(p[tail]))
     out["p_bottom_error"] = float(abs(out["p_bottom_final"] - p_th) / p_th)
+    noise, n = noise_about_moving_average(t, p)
+    out["p_bottom_noise"] = noise
+    out["p_bottom_noise_rel"] = noise / p_th
+    out["p_bottom_noise_samples"] = n
     if sim is not None and sim.fluid is not None:
         fl = sim.particles()["fluid"]
         speed = np.linalg.norm(fl["v"], axis=1)
@@ -43,6 +53,8 @@ def metrics(cfg, probes, sim):
         if np.any(top):
             yt = x[top, 1]
             out["surface_rms_dx"] = float(np.sqrt(np.mean((yt - yt.mean()) ** 2)) / cfg.dx)
+            out["surface_span_dx"] = float((yt.max() - yt.min()) / cfg.dx)
+        out.update(shifting_metrics(cfg, sim))
     return out
 
 

@@ -1,0 +1,116 @@
+"""Metrics shared by the shifting ablation (issue 5), computed the same way for every scheme.
+
+- :func:`noise_about_moving_average`: standard deviation of a probe signal about its centred moving
+  average (window ``NOISE_WINDOW`` = 0.05 s: the mean of the samples with |t_j - t_i| <= 0.025 s).
+  Only samples whose whole window lies inside the span considered count (no one-sided windows at the
+  ends). Samples are the probe rows (one per fluid step), averaged unweighted.
+- :func:`detached`: from the final fluid positions only (numpy, no solver state, so ``scheme: none``
+  is counted like the others): ``detached`` = fluid particles with no other fluid particle closer
+  than the kernel support 2h; ``detached_off_body`` = fluid particles outside the largest cluster
+  (particles linked when closer than 2h), which also counts droplets of several particles.
+- :func:`surface_sharpness`: from the fluid solver's own ``div r`` of the last step (the one its
+  pressure solve used; eq. [21]): ``n_free_surface`` (div r < chi), ``n_surface_band`` (chi <= div r
+  < chi + blend width, the particles the pressure blend treats as half-surface) and
+  ``surface_band_ratio`` = n_surface_band / n_free_surface. A sharp surface is one row of
+  free-surface particles over a full interior: ratio near 0 (a flat lattice surface: 0; the second
+  row of a lattice has div r ~ 1.9). A diffuse, ragged surface layer puts particles in the band:
+  the ratio grows. ``surface_layer_rows`` = (n_free_surface + n_surface_band) / n_free_surface is
+  the same number read as the thickness of the surface layer in particle rows.
+"""
+import numpy as np
+
+NOISE_WINDOW = 0.05  # s, centred
+
+
+def noise_about_moving_average(t, p, window=NOISE_WINDOW, t_from=None):
+    """(std of p - moving average of p, number of samples used); t increasing."""
+    t = np.asarray(t, float)
+    p = np.asarray(p, float)
+    if t_from is not None:
+        keep = t >= t_from
+        t, p = t[keep], p[keep]
+    if len(t) < 3:
+        return float("nan"), 0
+    half = 0.5 * window
+    cs = np.concatenate([[0.0], np.cumsum(p)])
+    lo = np.searchsorted(t, t - half - 1e-12, side="left")
+    hi = np.searchsorted(t, t + half + 1e-12, side="right")
+    mean = (cs[hi] - cs[lo]) / (hi - lo)
+    valid = (t - t[0] >= half - 1e-12) & (t[-1] - t >= half - 1e-12)
+    if valid.sum() < 2:
+        return float("nan"), int(valid.sum())
+    d = p[valid] - mean[valid]
+    return float(np.sqrt(np.mean(d ** 2))), int(valid.sum())
+
+
+def _pairs(x, r):
+    """Index pairs (each unordered pair once) closer than r, by a uniform cell grid of size r (numpy only)."""
+    n = len(x)
+    if n < 2:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    c = np.floor((x - x.min(axis=0)) / r).astype(np.int64)
+    ncy = int(c[:, 1].max()) + 3
+    key = (c[:, 0] + 1) * ncy + (c[:, 1] + 1)
+    order = np.argsort(key, kind="stable")
+    ks = key[order]
+    I, J = [], []
+    for ox, oy in ((0, 0), (1, -1), (1, 0), (1, 1), (0, 1)):  # half stencil
+        kq = key + ox * ncy + oy
+        start = np.searchsorted(ks, kq, side="left")
+        stop = np.searchsorted(ks, kq, side="right")
+        cnt = stop - start
+        if cnt.sum() == 0:
+            continue
+        ii = np.repeat(np.arange(n), cnt)
+        jj = order[np.concatenate([np.arange(a, b) for a, b in zip(start, stop) if b > a])]
+        m = np.sum((x[ii] - x[jj]) ** 2, axis=1) < r * r
+        if ox == 0 and oy == 0:
+            m &= ii < jj
+        I.append(ii[m])
+        J.append(jj[m])
+    return np.concatenate(I), np.concatenate(J)
+
+
+def detached(x, h, support=2.0):
+    """{'detached': isolated fluid particles, 'detached_off_body': outside the largest cluster}."""
+    x = np.asarray(x, float).reshape(-1, 2)
+    n = len(x)
+    if n == 0:
+        return {"detached": 0, "detached_off_body": 0}
+    i, j = _pairs(x, support * h)
+    deg = np.bincount(i, minlength=n) + np.bincount(j, minlength=n)
+    lab = np.arange(n)
+    while True:  # connected components by label propagation (min label over the links)
+        new = lab.copy()
+        np.minimum.at(new, i, lab[j])
+        np.minimum.at(new, j, lab[i])
+        new = new[new]  # pointer jumping
+        if np.array_equal(new, lab):
+            break
+        lab = new
+    size = np.bincount(lab, minlength=n)
+    return {"detached": int(np.sum(deg == 0)), "detached_off_body": int(n - size.max())}
+
+
+def surface_sharpness(div_r, chi, band):
+    div_r = np.asarray(div_r, float)
+    n_fs = int(np.sum(div_r < chi))
+    n_band = int(np.sum((div_r >= chi) & (div_r < chi + band)))
+    out = {"n_free_surface": n_fs, "n_surface_band": n_band}
+    if n_fs:
+        out["surface_band_ratio"] = n_band / n_fs
+        out["surface_layer_rows"] = (n_fs + n_band) / n_fs
+    return out
+
+
+def shifting_metrics(cfg, sim):
+    """detached counts and surface sharpness from the final state (empty without a fluid)."""
+    if sim is None or getattr(sim, "fluid", None) is None:
+        return {}
+    fl = sim.particles()["fluid"]
+    out = detached(fl["x"], sim.fluid.h)
+    fs = cfg.fluid_solver.free_surface
+    out.update(surface_sharpness(fl["div_r"], float(fs.threshold), float(fs.blend_width)))
+    if sim.fluid.shift is not None:
+        out["shifter_splashed"] = sim.fluid.shift.splashed()
+    return out
