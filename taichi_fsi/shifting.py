@@ -26,12 +26,12 @@ evaluates distances at r^{n+1}, which differ from r* by dt |u^{n+1} - u^n| / 2 (
 h at CFL <= 0.5), so only pairs at the very edge of the support (W ~ 0) can be missed. This avoids a
 second binning per step; the choice is documented here as METHOD.md asks.
 
-Walls: boundary particles the fluid solver marks *dry* (``FluidSolver.wet == 0``: at or above the
-water line) count as air in div r, the correction matrix L, the normal and the Taylor gradients,
-exactly as in the fluid's own div r, L and corrected gradient; otherwise a fluid particle at a
-wall's contact line is free surface for the pressure solve but interior / near surface here, and
-gets a full (normal) shift. Every boundary particle still enters the mean relative position dr, so
-nothing is shifted into a wall.
+Walls: every boundary particle counts in div r, L, the normal and the Taylor gradients, also the
+ones the fluid solver marks *dry* (above the water line, air for the fluid's own div r and L). So at
+a wall's contact line a particle the pressure solve holds at P = 0 can be near surface or interior
+here. Making the two agree (dry walls as air here too) was tried and measured: the still tank at
+dx = 0.02 went unstable at 2.2 s instead of 3.0 s (docs/shifting.md), so it is not done; the test
+``test_shifter_classes_agree_with_the_fluid_solve_at_the_contact_lines_of_a_tank`` is an xfail.
 
 Classes are stored in ``cls`` (the :class:`ShiftClass` values) for the renderer's particle-class
 colouring and the detached-particle count.
@@ -101,12 +101,11 @@ class Shifter:
         r = rab.norm()
         if j != i and r < SUPPORT * f.h:
             gw = grad_w(rab, f.h)
-            acc.dr += f.V * w(r, f.h) * rab  # eq. [23] (every boundary particle: no shift into a wall)
-            if f.kind[j] == Kind.FLUID or f.wet[j] != 0:  # dry boundary particles count as air,
-                acc.div_r += -f.V * rab.dot(gw)  # as in the fluid's div r, L and corrected gradient
-                acc.M += f.V * gw.outer_product(-rab)
-                acc.gc += f.V * gw
-                acc.nnb += 1
+            acc.dr += f.V * w(r, f.h) * rab  # eq. [23]
+            acc.div_r += -f.V * rab.dot(gw)
+            acc.M += f.V * gw.outer_product(-rab)
+            acc.gc += f.V * gw
+            acc.nnb += 1
 
     @ti.kernel
     def _pass_a(self):
@@ -144,7 +143,7 @@ class Shifter:
         f = self.f
         rab = f.x[i] - f.x[j]
         r = rab.norm()
-        if j != i and r < SUPPORT * f.h and (f.kind[j] == Kind.FLUID or f.wet[j] != 0):  # L's set
+        if j != i and r < SUPPORT * f.h:
             gc = self.L[i] @ grad_w(rab, f.h)
             vj = f.v[j]
             if f.kind[j] != Kind.FLUID:
