@@ -154,6 +154,15 @@ def plot_metrics(out, params, rows):
     xkey = keys[0]
     metric_names = [c for c in (rows[0] if rows else {}) if c not in keys + ["status", "message", "folder", "steps"]]
     paths = []
+    def _num(v):
+        try:
+            return float(v)
+        except (TypeError, ValueError):
+            return None
+    xs = [r[xkey] for r in rows]
+    categorical = any(_num(v) is None for v in xs)
+    cats = list(dict.fromkeys(str(v) for v in xs))
+    xval = (lambda v: float(cats.index(str(v)))) if categorical else _num
     for m in metric_names:
         fig, ax = plt.subplots(figsize=(6, 4), dpi=110)
         groups = {}
@@ -161,7 +170,9 @@ def plot_metrics(out, params, rows):
             if r["status"] != "ok" or r[m] in ("", None):
                 continue
             label = ", ".join(f"{k.split('.')[-1]}={r[k]}" for k in keys[1:]) or None
-            groups.setdefault(label, []).append((float(r[xkey]), float(r[m])))
+            if _num(r[m]) is None:
+                continue
+            groups.setdefault(label, []).append((xval(r[xkey]), float(r[m])))
         if not groups:
             plt.close(fig)
             continue
@@ -169,6 +180,8 @@ def plot_metrics(out, params, rows):
             pts.sort()
             ax.plot([p[0] for p in pts], [p[1] for p in pts], "o-", label=label)
         ax.set_xlabel(xkey)
+        if categorical:
+            ax.set_xticks(range(len(cats)), cats)
         ax.set_ylabel(m)
         ax.grid(alpha=0.3)
         if any(k is not None for k in groups):
