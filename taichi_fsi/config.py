@@ -128,7 +128,7 @@ class TimeConfig:
     cfl: float = opt(0.2, "fluid Courant number Cr in dt_F = Cr h / U_max", "", cfl_range)
     viscous_cfl: float = opt(0.125, "viscous limit dt <= viscous_cfl h^2 / nu", "", cfl_range)
     dt: Optional[float] = opt(None, "fixed fluid time step (tests and studies); unset: from the CFL and viscous limits", "s", positive)
-    dt_max: Optional[float] = opt(None, "upper bound on the adaptive fluid step (default: 0.1 h / sqrt(g H) style bound from the CFL with U_max >= the free-fall speed)", "s", positive)
+    dt_max: Optional[float] = opt(None, "upper bound on the adaptive fluid step (unset: none; the CFL step already uses U_max >= the free-fall speed sqrt(2 g H))", "s", positive)
 
 
 @dataclass(frozen=True)
@@ -696,10 +696,8 @@ def _cross_check(cfg: SceneConfig):
                 raise SceneError(f"{path}: a pressure probe needs a fluid block")
             if p.body is not None:
                 raise SceneError(f"{path}.body: a pressure probe takes no body")
-    ss = cfg.solid_solver.substeps
     if cfg.time.dt is not None and cfg.time.dt > cfg.time.end:
         raise SceneError(f"time.dt = {cfg.time.dt}: must not exceed time.end = {cfg.time.end}")
-    _ = ss
 
 
 # ---- documentation -----------------------------------------------------------------------------
@@ -725,8 +723,6 @@ def scene_keys_markdown() -> str:
              "Every key a scene YAML may hold, with its meaning, unit and default. Unknown keys are errors.",
              "Sections marked *one of* take exactly one of their keys.", "",
              "| key | type | default | unit | meaning |", "|---|---|---|---|---|"]
-    seen = set()
-
     def walk(cls, prefix):
         hints = _hints(cls)
         for f in dataclasses.fields(cls):
@@ -754,7 +750,6 @@ def scene_keys_markdown() -> str:
             elif _is_dataclass_type(inner):
                 walk(inner, f"{key}.")
     walk(SceneConfig, "")
-    _ = seen
     return "\n".join(lines) + "\n"
 
 
