@@ -74,7 +74,7 @@ import numpy as np
 import taichi as ti
 
 from .neighbors import CellGrid
-from .sph_kernel import SUPPORT, grad_w, w
+from .sph_kernel import SUPPORT, dw_dr_np, grad_w, w, w_np
 
 
 class Kind(IntEnum):
@@ -822,11 +822,8 @@ def _full_support_weight(h, dx, eta2):
     i, j = np.meshgrid(np.arange(-m, m + 1), np.arange(-m, m + 1))
     r = np.hypot(i, j).ravel() * dx
     r = r[(r > 0) & (r < SUPPORT * h)]
-    q = r / h
-    a = 15.0 / (7.0 * math.pi * h * h)
-    dw = np.where(q < 1.0, a * (-2.0 * q + 1.5 * q * q) / h, -0.5 * a * (2.0 - q) ** 2 / h)
-    wk = np.where(q < 1.0, a * (2.0 / 3.0 - q * q + 0.5 * q ** 3), a * (2.0 - q) ** 3 / 6.0)
-    return float(np.sum(-2.0 * dx * dx * r * dw / (r * r + eta2))), float(dx * dx * (np.sum(wk) + a * 2.0 / 3.0))
+    dw, wk = dw_dr_np(r, h), w_np(r, h)
+    return float(np.sum(-2.0 * dx * dx * r * dw / (r * r + eta2))), float(dx * dx * (np.sum(wk) + w_np(0.0, h)))
 
 
 def _pad(a, n):

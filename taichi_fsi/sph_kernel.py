@@ -51,7 +51,14 @@ def grad_w(rab, h):
     return g
 
 
-# numpy twins, for geometry set-up and tests (not used in the time loop)
+# numpy twins, for set-up constants and tests (not used in the time loop)
+def dw_dr_np(r, h):
+    q = np.asarray(r, dtype=float) / h
+    a = 15.0 / (7.0 * math.pi * h * h)
+    return np.where(q < 1.0, a * (-2.0 * q + 1.5 * q * q) / h,
+                    np.where(q < 2.0, -0.5 * a * np.clip(2.0 - q, 0, None) ** 2 / h, 0.0))
+
+
 def w_np(r, h):
     q = np.asarray(r, dtype=float) / h
     a = 15.0 / (7.0 * math.pi * h * h)
