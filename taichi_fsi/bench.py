@@ -181,6 +181,6 @@ def pareto_plot(out, scene, rows, metric):
     ax.legend()
     fig.tight_layout()
     path = Path(out) / f"pareto_{scene}.png"
-    fig.savefig(path)
-    plt.close(fig)
+    from .render import save_figure
+    save_figure(fig, path, dpi=fig.dpi)  # atomic: temporary name, then rename
     return path

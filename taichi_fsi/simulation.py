@@ -305,8 +305,8 @@ class Simulation:
         draw_particles(ax, self.particles(), field, self.cfg.dx)
         ax.set_title(title or f"{self.cfg.name}  t = {self.t:.4f} s")
         path.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path)
-        plt.close(fig)
+        from .render import save_figure
+        save_figure(fig, path, dpi=fig.dpi)  # atomic: temporary name, then rename
         return path
 
     # ---- the run loop ---------------------------------------------------------------------------

@@ -188,7 +188,7 @@ def plot_metrics(out, params, rows):
             ax.legend(fontsize=8)
         fig.tight_layout()
         p = Path(out) / f"sweep_{m}.png"
-        fig.savefig(p)
-        plt.close(fig)
+        from .render import save_figure
+        save_figure(fig, p, dpi=fig.dpi)  # atomic: temporary name, then rename
         paths.append(p)
     return paths

@@ -59,6 +59,6 @@ def time_series_figure(path, t, series, refs, ylabel, title, t_max=None):
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    from ..render import save_figure
+    save_figure(fig, path, dpi=fig.dpi)  # atomic: temporary name, then rename
     return path

@@ -86,6 +86,6 @@ def figures(run_dir, cfg, probes, sim, summary):
     ax.legend(fontsize=8)
     fig.tight_layout()
     path = Path(run_dir) / "dam_break_front.png"
-    fig.savefig(path)
-    plt.close(fig)
+    from ..render import save_figure
+    save_figure(fig, path, dpi=fig.dpi)  # atomic: temporary name, then rename
     return [path]

@@ -96,6 +96,6 @@ def figures(run_dir, cfg, probes, sim, summary):
     axes[-1, 0].set_xlim(0, 7)
     fig.tight_layout()
     path = Path(run_dir) / "lobovsky_pressure.png"
-    fig.savefig(path)
-    plt.close(fig)
+    from ..render import save_figure
+    save_figure(fig, path, dpi=fig.dpi)  # atomic: temporary name, then rename
     return [path]

@@ -8,7 +8,6 @@ is judged against them from the files, not from typed-in numbers.
 """
 from pathlib import Path
 
-import numpy as np
 
 from ._fsi_common import curves, peak, rms_against, time_series_figure
 

@@ -81,7 +81,7 @@ def figures(run_dir, cfg, probes, sim, summary):
     ax1.grid(alpha=0.3)
     fig.tight_layout()
     path = Path(run_dir) / "hydrostatic.png"
-    fig.savefig(path)
-    plt.close(fig)
+    from ..render import save_figure
+    save_figure(fig, path, dpi=fig.dpi)  # atomic: temporary name, then rename
     paths.append(path)
     return paths
