@@ -17,7 +17,7 @@ walls:
     open_top: true
 fluid_solver:
   pcg: {tol: 1.0e-4, max_iter: 300}
-shifting: {scheme: none}             # paper shifting made the front 1.7 points worse (docs/fluid.md)
+shifting: {scheme: paper}            # without shifting the toe clumps against the floor and the run blows up at the far-wall impact (docs/fluid.md)
 probes:
   front: {kind: fluid_front, body: water}
   p_wall: {kind: pressure, at: [0.579, 0.01]}

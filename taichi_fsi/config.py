@@ -276,7 +276,14 @@ class FluidSolverConfig:
     pressure_gradient: str = opt("symmetric", "pressure gradient in the correction: symmetric (eqs. [8, 10], momentum-conserving, "
                                  "repulsive), corrected_difference (eqs. [7, 13], exact for linear P, also in truncated "
                                  "support), or hybrid (corrected difference on free-surface particles and their neighbours, "
-                                 "symmetric elsewhere)", choices=("symmetric", "hybrid", "corrected_difference"))
+                                 "symmetric elsewhere), or difference (eq. [7] uncorrected, Lind et al. 2012: no P_a sum grad W "
+                                 "self term, so the projection does not over-correct a disordered region; needs shifting)",
+                                 "; weighted: sum_b V (P_b + (kappa - 1) P_a) grad W_ab, kappa = gradient_kappa "
+                                 "(2: symmetric, 0: difference)",
+                                 choices=("symmetric", "hybrid", "corrected_difference", "difference", "weighted"))
+    gradient_kappa: float = opt(1.0, "weight kappa of the P_a sum_b V grad W_ab self term of the weighted pressure gradient "
+                                "(1: the plain neighbour sum, half the symmetric form's self term: repulsive, and the "
+                                "projection's divergence map keeps its eigenvalues above -1, see docs/fluid.md)", "", None)
     wall_pressure: str = opt("solve", "wall pressure in the fluid's gradient: solve (the PPE's own wall unknowns) or adami "
                              "(re-extrapolated from the fluid with the hydrostatic term, Adami et al. 2012; experimental: "
                              "fixes the floor row of a still tank but went unstable in the dam break)",
@@ -286,6 +293,11 @@ class FluidSolverConfig:
                                     "(METHOD.md's pure velocity-divergence PPE)", "", nonnegative)
     contact_distance: float = opt(0.75, "no-penetration guard: a fluid particle closer than this (in dx) to a boundary "
                                   "particle loses the velocity component towards it (0: off)", "dx", nonnegative)
+    dry_boundary: str = opt("dirichlet", "a wall / solid particle whose fluid neighbours are mostly free surface (dry: at "
+                            "or above the water line, or touched only by spray): dirichlet = P = 0, out of the unknowns; "
+                            "unknown = kept in the solve (its row then sees only its few fluid neighbours, and its "
+                            "pressure b/diag spikes: a spray particle next to it was shot off at 10-30 m/s in the dam break)",
+                            choices=("dirichlet", "unknown"))
     boundary_regularization: float = opt(1.0e-3, "relative diagonal added to wall rows of the PPE so that a "
                                          "fluid-wall pocket with no free-surface particle stays non-singular", "", nonnegative)
 

@@ -91,6 +91,7 @@ class PClass(IntEnum):
     SURFACE = 2  # fluid, Dirichlet P = 0
     BOUNDARY = 3  # wall / solid in the solve
     IDLE = 4  # wall / solid with no fluid neighbour: out of the solve, P = 0
+    DRY = 5  # wall / solid whose fluid neighbours are mostly free surface: Dirichlet P = 0 (dry_boundary)
 
 
 Geo = ti.types.struct(div_r=float, M=ti.types.matrix(2, 2, float), G=ti.types.matrix(2, 2, float),
@@ -132,11 +133,13 @@ class FluidSolver:
         self.wall_extrapolate = fs.wall_pressure == "adami"
         self.reg = float(fs.boundary_regularization)
         self.contact = float(fs.contact_distance)
+        self.dry_dirichlet = fs.dry_boundary == "dirichlet"
         self.ghost = fs.free_surface.ghost_extension
         self.w_full, self.sigma0 = _full_support_weight(self.h, self.dx, self.eta2)
         self.gamma = float(fs.density_invariance)
 
         self.grad_form = fs.pressure_gradient
+        self.kappa = float(fs.gradient_kappa)
         self.solid = solid  # coupling hook: unused until solid particles join as Kind.SOLID
         self.shift = None
         if cfg.shifting.scheme != "none":
@@ -325,9 +328,10 @@ class FluidSolver:
             if cj != PClass.IDLE:
                 wab = -2.0 * self.V * rab.dot(gw) / (r2 + self.eta2)
                 acc.diag += wab
-                if cj == PClass.SURFACE:
+                if cj == PClass.SURFACE or cj == PClass.DRY:
                     acc.bdir += wab * self.p[j]  # Dirichlet value (0 in a run; tests set others)
-                    acc.n_surf += 1
+                    if cj == PClass.SURFACE:
+                        acc.n_surf += 1
 
     @ti.func
     def _pair_apply(self, i, j, acc: ti.template()):
@@ -337,7 +341,7 @@ class FluidSolver:
         cj = self.cls[j]
         if j != i and r2 < (SUPPORT * self.h) ** 2 and cj != PClass.IDLE:
             dj = 0.0
-            if cj != PClass.SURFACE:
+            if cj != PClass.SURFACE and cj != PClass.DRY:
                 dj = self.z[j] + acc.v[1] * self.d[j]
             wab = -2.0 * self.V * rab.dot(grad_w(rab, self.h)) / (r2 + self.eta2)
             acc.s += wab * (acc.v[0] - dj)
@@ -358,9 +362,14 @@ class FluidSolver:
         r2 = rab.norm_sqr()
         if j != i and r2 < (SUPPORT * self.h) ** 2:
             gw = grad_w(rab, self.h)
-            if acc.form > 0.5:  # corrected difference form, eqs. [7, 13]: exact for linear P, blind to truncation
+            if acc.form > 1.5:  # plain difference form, eq. [7] (Lind et al. 2012); dry / idle boundary as air
+                if self.kind[j] == Kind.FLUID or self.cls[j] == PClass.BOUNDARY:
+                    acc.g += self.V * (self.p[j] - self.p[i]) * gw
+            elif acc.form > 0.5:  # corrected difference form, eqs. [7, 13]: exact for linear P, blind to truncation
                 if self.kind[j] == Kind.FLUID or self.wet[j] != 0:  # the support L was built on
                     acc.g += self.V * (self.p[j] - self.p[i]) * (self.L[i] @ gw)
+            elif ti.static(self.grad_form == "weighted"):  # self term weighted by kappa (2: symmetric)
+                acc.g += self.V * (self.p[j] + (self.kappa - 1.0) * self.p[i]) * gw
             else:  # symmetric form, eqs. [8, 10]: momentum-conserving, always repulsive for P > 0
                 acc.g += self.V * (self.p[i] + self.p[j]) * gw
             if self.kind[j] != Kind.FLUID and r2 < acc.rmin * acc.rmin:  # nearest boundary particle
@@ -368,6 +377,17 @@ class FluidSolver:
                 acc.rmin = r
                 acc.n = -rab / r
                 acc.vb = self._boundary_velocity(j)
+
+    @ti.func
+    def _pair_guard(self, i, j, acc: ti.template()):
+        if self.kind[j] != Kind.FLUID:
+            rab = self.xs[i] - self.xs[j]
+            r = rab.norm()
+            if r < self.contact * self.dx and r > 0.0:
+                n = -rab / r  # towards the boundary particle
+                un = (acc.v - self._boundary_velocity(j)).dot(n)
+                if un > 0.0:
+                    acc.v -= un * n
 
     # ---- kernels --------------------------------------------------------------------------------
     @ti.kernel
@@ -426,8 +446,15 @@ class FluidSolver:
             if self.kind[i] != Kind.FLUID:
                 acc = Wet(ws=0.0, wsurf=0.0, u=ti.Vector.zero(float, 2))
                 self.grid.for_each_neighbor(i, self.xs[i], self._pair_wet, acc)
-                self.cls[i] = PClass.BOUNDARY if acc.ws > 0.0 else PClass.IDLE
-                self.wet[i] = 1 if acc.wsurf <= 0.5 * acc.ws else 0
+                wet = 1 if acc.wsurf <= 0.5 * acc.ws else 0
+                c = PClass.IDLE
+                if acc.ws > 0.0:
+                    c = PClass.BOUNDARY
+                    if ti.static(self.dry_dirichlet):
+                        if wet == 0:
+                            c = PClass.DRY
+                self.cls[i] = c
+                self.wet[i] = wet
                 ub = self._boundary_velocity(i)
                 if acc.ws > 0.0:
                     # free slip for the PPE: the boundary constrains only the normal velocity, its
@@ -465,7 +492,7 @@ class FluidSolver:
         for i in range(self.n):
             c = self.cls[i]
             self.near_fs[i] = 1 if c == PClass.SURFACE else 0
-            if c == PClass.SURFACE or c == PClass.IDLE:
+            if c == PClass.SURFACE or c == PClass.IDLE or c == PClass.DRY:
                 self.b[i] = 0.0
                 self.diag[i] = 1.0
             else:
@@ -494,7 +521,7 @@ class FluidSolver:
     @ti.func
     def _unknown(self, i):
         c = self.cls[i]
-        return c != PClass.SURFACE and c != PClass.IDLE
+        return c != PClass.SURFACE and c != PClass.IDLE and c != PClass.DRY
 
     @ti.func
     def _apply_row(self, i, beta):
@@ -580,7 +607,7 @@ class FluidSolver:
             c = self.cls[i]
             if c == PClass.BLEND:  # eq. [21], applied to the solved pressure (keeps A SPD)
                 self.p[i] *= self._alpha(self.div_r[i])
-            elif c == PClass.SURFACE or c == PClass.IDLE:
+            elif c == PClass.SURFACE or c == PClass.IDLE or c == PClass.DRY:
                 self.p[i] = 0.0
 
     @ti.kernel
@@ -605,6 +632,8 @@ class FluidSolver:
                 form = 0.0  # 1: corrected difference, 0: symmetric
                 if ti.static(self.grad_form == "corrected_difference"):
                     form = 1.0
+                elif ti.static(self.grad_form == "difference"):
+                    form = 2.0
                 elif ti.static(self.grad_form == "hybrid"):
                     if self.near_fs[i] != 0:
                         form = 1.0
@@ -613,11 +642,13 @@ class FluidSolver:
                 self.grid.for_each_neighbor(i, self.xs[i], self._pair_gradp, acc)
                 vn = self.us[i] - dt / self.rho * acc.g  # eq. [18]
                 if acc.rmin < self.contact * self.dx:
-                    # closer than contact_distance to a boundary particle and approaching it: the
-                    # approaching normal component is removed (a kinematic no-penetration guard)
-                    un = (vn - acc.vb).dot(acc.n)
-                    if un > 0.0:
-                        vn -= un * acc.n
+                    # closer than contact_distance to boundary particles and approaching them: the
+                    # approaching component towards each of them is removed in turn (a kinematic
+                    # no-penetration guard; one constraint per neighbour, so that a corner, where the
+                    # nearest particle's direction is diagonal, does not let the other wall through)
+                    gd = Sum(s=0.0, v=vn)
+                    self.grid.for_each_neighbor(i, self.xs[i], self._pair_guard, gd)
+                    vn = gd.v
                 self.x[i] += 0.5 * dt * (self.v[i] + vn)  # eq. [19]
                 self.v[i] = vn
                 ti.atomic_max(self.stat[0], vn.norm())
@@ -660,7 +691,17 @@ class FluidSolver:
 
     # ---- the step -------------------------------------------------------------------------------
     def _rebuild(self):
-        self.grid.build(self.xs, self.n)
+        from .neighbors import DomainError
+        try:
+            self.grid.build(self.xs, self.n)
+        except DomainError as e:  # name the particle by its layout id, not its cell-order slot
+            k = int(self.oid[e.index])
+            what = Kind(int(self.kind[e.index])).name.lower()
+            if k >= self.solid_offset:
+                what, k = "solid", k - self.solid_offset
+            elif k >= self.n_fluid:
+                k -= self.n_fluid
+            raise DomainError(k, e.position, f"{what} particle") from None
         self.grid.permute(self._state, self.n)
 
     def solve_pressure(self):

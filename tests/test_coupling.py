@@ -20,7 +20,7 @@ def _tank_with_plate(E=2.0e6, depth=0.12, height=0.06, end=0.1, **extra):
                              "clamp": {"box": {"min": [0.108, -0.012], "max": [0.132, 0.0]}},
                              "material": {"density": 1000.0, "youngs_modulus": E, "poisson": 0.3}}},
         "probes": {"tip": {"kind": "solid_point", "body": "plate", "at": [0.108, height]}},
-        "shifting": {"scheme": "none"},
+        "shifting": {"scheme": "paper"},  # without shifting the still contact lines slosh up within ~0.3 s
         "output": {"every": 0.05},
     }
     if height < depth:  # water over the plate too
