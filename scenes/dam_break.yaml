@@ -5,7 +5,7 @@ name: dam_break
 benchmark: dam_break
 domain: {min: [-0.03, -0.03], max: [0.614, 1.2]}
 resolution: {dx: 0.0048667}          # a / 30: 30 x 60 fluid particles
-time: {end: 0.27, cfl: 0.25}          # t sqrt(2g/a) = 3.1: the front has reached the far wall
+time: {end: 0.6, cfl: 0.25}           # the front reaches the far wall at t sqrt(2g/a) = 3.1 (0.27 s); then the run-up jet
 fluids:
   water:
     shape: {box: {min: [0.0, 0.0], max: [0.146, 0.292]}}
@@ -21,4 +21,4 @@ shifting: {scheme: paper}            # without shifting the toe clumps against t
 probes:
   front: {kind: fluid_front, body: water}
   p_wall: {kind: pressure, at: [0.579, 0.01]}
-output: {every: 0.01, frames: false, video: false, snapshots: [0.1, 0.2, 0.27]}
+output: {every: 0.01, frames: false, video: false, snapshots: [0.1, 0.2, 0.3, 0.4, 0.6]}

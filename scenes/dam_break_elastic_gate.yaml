@@ -1,18 +1,20 @@
 # Dam break through an elastic gate: Antoci, Gallati & Sibilla 2007 (paper Fig. 6-9).
 # Water 0.1 m wide x 0.14 m high at rest against a rubber gate (0.079 m high x 0.005 m thick),
 # clamped along its top inside a rigid wall that continues above the water level; the free end
-# stands on the floor. Tank 0.6 m long downstream of the left wall; the flow leaves through the
-# opening under the gate.
+# stands on the floor. Tank 0.8 m long from the left wall (spray from under the gate reaches the
+# far wall of a 0.6 m tank at 0.34 s and escaped through its corner); the flow leaves through the
+# opening under the gate. Default dx = 2 mm (the 10-minute budget on 2 cores); the paper's 1 mm is
+# `--set resolution.dx=0.001` (about 2 s per step there: hours).
 name: dam_break_elastic_gate
 benchmark: elastic_gate
-domain: {min: [-0.02, -0.02], max: [0.62, 0.30]}
-resolution: {dx: 0.001}
+domain: {min: [-0.02, -0.02], max: [0.82, 0.30]}
+resolution: {dx: 0.002}
 time: {end: 0.4, cfl: 0.2}
 gravity: [0.0, -9.81]
 fluids:
   water: {shape: {box: {min: [0.0, 0.0], max: [0.1, 0.14]}}, density: 1000, dynamic_viscosity: 1.0e-3}
 walls:
-  tank: {shape: {box_outline: {min: [0.0, 0.0], max: [0.6, 0.2]}}, open_top: true}
+  tank: {shape: {box_outline: {min: [0.0, 0.0], max: [0.8, 0.2]}}, open_top: true}
   holder: {shape: {box: {min: [0.1, 0.079], max: [0.105, 0.2]}}}
 solids:
   gate:
@@ -20,6 +22,7 @@ solids:
     clamp: {box: {min: [0.1, 0.079], max: [0.105, 0.085]}}
     material: {density: 1100, youngs_modulus: 12.0e6, poisson: 0.4}
 fluid_solver: {pcg: {tol: 1.0e-4, max_iter: 500}}
+coupling: {relaxation: 0.03}         # the added-mass ratio near the free end needs omega < 2 / (1 + m_a/m_s): 0.1 failed at 0.047 s
 probes:
   gate_tip: {kind: solid_point, body: gate, at: [0.105, 0.0]}
 output:

@@ -2,7 +2,9 @@
 
 Non-dimensional surge front Z = x_front / a against T = t sqrt(2 g / a). Reference: Koshizuka &
 Oka's experiment (``reference/dam_break_2d/koshizuka_oka1996_front_exp.csv``) and Martin & Moyce's
-n^2 = 2 series. ``front_rms_error``: RMS over the reference points (inside the simulated span and
+n^2 = 2 series; Koshizuka & Oka's own MPS simulation as a numerical reference (inviscid particle
+methods run ahead of these experiments after T ~ 1.5: the gate and the wall friction slow the real surge).
+``front_rms_error``: RMS over the reference points (inside the simulated span and
 before the front reaches the far wall, Z < 4 - 0.05) of (Z_sim - Z_ref) / Z_ref.
 Shifting ablation (issue 5, definitions in ``_surface_metrics``): ``p_wall_noise`` (std of p_wall about
 its centred 0.05 s moving average, in Pa, over the samples from the first one where the probe is wet,
@@ -17,7 +19,8 @@ from ._surface_metrics import noise_about_moving_average, shifting_metrics
 
 REFS = {"Koshizuka & Oka 1996 (exp.)": "dam_break_2d/koshizuka_oka1996_front_exp.csv",
         "Martin & Moyce 1952, a = 2.25 in": "dam_break_2d/martin_moyce1952_front_n2_a2.25in.csv",
-        "Martin & Moyce 1952, a = 1.125 in": "dam_break_2d/martin_moyce1952_front_n2_a1.125in.csv"}
+        "Martin & Moyce 1952, a = 1.125 in": "dam_break_2d/martin_moyce1952_front_n2_a1.125in.csv",
+        "Koshizuka & Oka 1996 (MPS simulation)": "dam_break_2d/koshizuka_oka1996_front_mps_numerical.csv"}
 PRIMARY = "Koshizuka & Oka 1996 (exp.)"
 
 
@@ -75,7 +78,7 @@ def figures(run_dir, cfg, probes, sim, summary):
     from pathlib import Path
     T, Z, width = nondim(cfg, probes)
     fig, ax = plt.subplots(figsize=(6, 4.2), dpi=120)
-    for (label, rel), mk in zip(REFS.items(), ("ks", "b^", "gv")):
+    for (label, rel), mk in zip(REFS.items(), ("ks", "b^", "gv", "m.")):
         Tr, Zr = load(rel).xy()
         ax.plot(Tr, Zr, mk, ms=5, mfc="none", label=label)
     ax.plot(T, Z, "r-", lw=2, label=f"ISPH, dx = a/{scales(cfg)[0] / cfg.dx:.0f}")
