@@ -85,6 +85,7 @@ def figures(run_dir, cfg, probes, sim, summary):
     ax.set_xlabel(r"$t\sqrt{2g/a}$")
     ax.set_ylabel(r"$x_{front}/a$")
     ax.set_ylim(1, width + 0.2)
+    ax.set_xlim(0, max(float(T.max()), 1.0) * 1.05)  # the Martin & Moyce series runs on to T = 9 in a longer tank
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
