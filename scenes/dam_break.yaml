@@ -3,7 +3,7 @@
 # t sqrt(2g/a).
 name: dam_break
 benchmark: dam_break
-domain: {min: [-0.03, -0.03], max: [0.614, 1.2]}
+domain: {min: [-0.03, -0.03], max: [0.614, 2.5]}   # room above the tank: spray of the run-up jet flew past 1.2 m
 resolution: {dx: 0.0048667}          # a / 30: 30 x 60 fluid particles
 time: {end: 0.6, cfl: 0.25}           # the front reaches the far wall at t sqrt(2g/a) = 3.1 (0.27 s); then the run-up jet
 fluids:

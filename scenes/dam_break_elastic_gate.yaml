@@ -7,7 +7,7 @@
 # `--set resolution.dx=0.001` (about 2 s per step there: hours).
 name: dam_break_elastic_gate
 benchmark: elastic_gate
-domain: {min: [-0.02, -0.02], max: [0.82, 0.30]}
+domain: {min: [-0.02, -0.02], max: [0.82, 0.60]}   # room above the tank for the spray
 resolution: {dx: 0.002}
 time: {end: 0.4, cfl: 0.2}
 gravity: [0.0, -9.81]

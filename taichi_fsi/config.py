@@ -127,6 +127,10 @@ class TimeConfig:
     end: float = req("simulated end time", "s", positive)
     cfl: float = opt(0.2, "fluid Courant number Cr in dt_F = Cr h / U_max", "", cfl_range)
     viscous_cfl: float = opt(0.125, "viscous limit dt <= viscous_cfl h^2 / nu", "", cfl_range)
+    force_cfl: float = opt(0.25, "acceleration limit dt <= force_cfl sqrt(h / a_max), a_max the largest fluid "
+                           "velocity change per unit time of the last step (Monaghan's force condition; at an impact "
+                           "the pressure impulse otherwise carries a particle past the wall guard in one step; 0: off)",
+                           "", nonnegative)
     dt: Optional[float] = opt(None, "fixed fluid time step (tests and studies); unset: from the CFL and viscous limits", "s", positive)
     dt_max: Optional[float] = opt(None, "upper bound on the adaptive fluid step (unset: none; the CFL step already uses U_max >= the free-fall speed sqrt(2 g H))", "s", positive)
 

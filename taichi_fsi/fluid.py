@@ -160,6 +160,7 @@ class FluidSolver:
         H = max(b.shape.box.max[1] - b.shape.box.min[1] for b in blocks)
         self.u_floor = math.sqrt(2.0 * self.gnorm * H) if self.gnorm > 0 else 1e-3  # free-fall speed
         self.u_max = 0.0
+        self.a_max = 0.0  # largest |u^{n+1} - u^n| / dt of the last step (force condition of max_dt)
         self.nu_t_max = 0.0
         n = max(self.n, 1)
         # integrated state (permuted into cell order at every rebuild)
@@ -191,7 +192,7 @@ class FluidSolver:
         self.d = ti.field(float, n)  # CG direction
         self.dn = ti.field(float, n)  # next direction (written by the apply loop, copied to d by the update loop)
         self.red = ti.field(float, 6)  # reductions, see _cg_block
-        self.stat = ti.field(float, 3)  # 0 u_max, 1 nu_t max, 2 count of non-finite
+        self.stat = ti.field(float, 4)  # 0 u_max, 1 nu_t max, 2 count of non-finite, 3 a_max
         self.bad = ti.field(ti.i32, ())
         lo, hi = cfg.domain.min, cfg.domain.max
         self.grid = CellGrid(lo, hi, SUPPORT * self.h, n)
@@ -383,11 +384,16 @@ class FluidSolver:
         if self.kind[j] != Kind.FLUID:
             rab = self.xs[i] - self.xs[j]
             r = rab.norm()
-            if r < self.contact * self.dx and r > 0.0:
+            dc = self.contact * self.dx
+            if r < dc and r > 0.0:
                 n = -rab / r  # towards the boundary particle
                 un = (acc.v - self._boundary_velocity(j)).dot(n)
-                if un > 0.0:
-                    acc.v -= un * n
+                # not only no approach: a particle already inside dc moves back out by 5 % of the
+                # overlap per step (Baumgarte-style), else the predictor's dt u^n lets it creep into
+                # a dry corner by ~0.01 dx per step and finally slip between the wall particles
+                target = -0.05 * (dc - r) / acc.s
+                if un > target:
+                    acc.v -= (un - target) * n
 
     # ---- kernels --------------------------------------------------------------------------------
     @ti.kernel
@@ -627,6 +633,7 @@ class FluidSolver:
     @ti.kernel
     def _correct_advect(self, dt: float):
         self.stat[0] = 0.0
+        self.stat[3] = 0.0
         for i in range(self.n):
             if self.kind[i] == Kind.FLUID:
                 form = 0.0  # 1: corrected difference, 0: symmetric
@@ -645,11 +652,13 @@ class FluidSolver:
                     # closer than contact_distance to boundary particles and approaching them: the
                     # approaching component towards each of them is removed in turn (a kinematic
                     # no-penetration guard; one constraint per neighbour, so that a corner, where the
-                    # nearest particle's direction is diagonal, does not let the other wall through)
-                    gd = Sum(s=0.0, v=vn)
+                    # nearest particle's direction is diagonal, does not let the other wall through;
+                    # inside the contact distance it also moves the particle back out, see _pair_guard)
+                    gd = Sum(s=dt, v=vn)
                     self.grid.for_each_neighbor(i, self.xs[i], self._pair_guard, gd)
                     vn = gd.v
                 self.x[i] += 0.5 * dt * (self.v[i] + vn)  # eq. [19]
+                ti.atomic_max(self.stat[3], (vn - self.v[i]).norm() / dt)
                 self.v[i] = vn
                 ti.atomic_max(self.stat[0], vn.norm())
 
@@ -768,6 +777,7 @@ class FluidSolver:
         ti.sync()
         t4 = time.perf_counter()
         self.u_max = float(self.stat[0])
+        self.a_max = float(self.stat[3])
         if self.turbulent:
             self.nu_t_max = float(self.stat[1])
         tm = {"fluid_rebuild": t1 - t0, "fluid_prepare": t2 - t1, "fluid_pcg": t3 - t2,
@@ -787,17 +797,20 @@ class FluidSolver:
         return {f"state{i}": f for i, f in enumerate(self._state)}  # the fields rebuild() permutes
 
     def state_scalars(self) -> dict:
-        return {"u_max": self.u_max, "nu_t_max": self.nu_t_max}
+        return {"u_max": self.u_max, "nu_t_max": self.nu_t_max, "a_max": self.a_max}
 
     def load_state_scalars(self, d):
         self.u_max = float(d["u_max"])
         self.nu_t_max = float(d["nu_t_max"])
+        self.a_max = float(d.get("a_max", 0.0))
 
     # ---- queries --------------------------------------------------------------------------------
     def max_dt(self) -> float:
         cfg = self.cfg
         u = max(self.u_max, self.u_floor)
         dt = cfg.time.cfl * self.h / u
+        if cfg.time.force_cfl > 0 and self.a_max > 0:
+            dt = min(dt, cfg.time.force_cfl * math.sqrt(self.h / self.a_max))
         nu = self.nu + self.nu_t_max
         if nu > 0:
             dt = min(dt, cfg.time.viscous_cfl * self.h ** 2 / nu)

@@ -256,8 +256,9 @@ class Simulation:
             f = self.fluid.snapshot()["fluid"]
             m = self.fluid.rho * self.cfg.dx ** 2
             g = np.asarray(self.cfg.gravity, float)
-            if self._y_ref is None:  # potential energy relative to the fluid's initial lowest point
-                self._y_ref = f["x"].min(axis=0) if len(f["x"]) else np.zeros(2)
+            if self._y_ref is None:  # potential energy relative to the fluid's initial lowest point along g
+                self._y_ref = (np.where(g > 0, f["x"].max(axis=0), f["x"].min(axis=0)) if len(f["x"])
+                               else np.zeros(2))
             e["kinetic"] += 0.5 * m * float(np.sum(f["v"] ** 2))
             e["potential"] += float(np.sum(-m * (f["x"] - self._y_ref) @ g))
         return e

@@ -172,3 +172,28 @@ def test_coarse_hydrostatic_tank_keeps_bottom_pressure_and_has_no_solid(scene_pa
     assert m["p_bottom_error"] < 0.05, m
     assert m["max_speed_over_sqrt_gH"] < 0.02, m
     assert m["particles_lost"] == 0
+
+
+def test_water_pressed_into_a_dry_corner_stays_inside_the_walls():
+    """A small block of water in the bottom-right corner of a tank, gravity pointing into the corner
+    at 5 g: no particle may get within a quarter dx of the first wall row (it sits 0.5 dx behind the
+    wall face; resting particles stay 1 dx from it). With the guard against the nearest wall
+    particle only (before the dry-corner fix) a particle was inside the wall row at t = 0.2 s
+    (x = 0.3048 against the row at 0.305); now the worst seen is 0.30003."""
+    from taichi_fsi.simulation import Simulation
+    from taichi_fsi.fluid import Kind
+    dx = 0.01
+    raw = {"name": "corner", "domain": {"min": [-0.1, -0.1], "max": [0.4, 0.4]},
+           "resolution": {"dx": dx}, "time": {"end": 0.3, "cfl": 0.25},
+           "gravity": [35.0, -35.0],
+           "fluids": {"w": {"shape": {"box": {"min": [0.2, 0.0], "max": [0.3, 0.1]}}}},
+           "walls": {"t": {"shape": {"box_outline": {"min": [0.0, 0.0], "max": [0.3, 0.3]}}, "open_top": True}},
+           "shifting": {"scheme": "paper"}, "output": {"every": 0.1}}
+    sim = Simulation(build_scene(raw), raw, render=False)
+    while sim.t < 0.3 - 1e-9:
+        sim.step()
+        f = sim.fluid
+        x = f.x.to_numpy()[:f.n]
+        xf = x[f.kind.to_numpy()[:f.n] == Kind.FLUID]
+        assert xf[:, 0].max() < 0.3 + 0.25 * dx and xf[:, 1].min() > -0.25 * dx, \
+            (sim.t, xf[:, 0].max(), xf[:, 1].min())
