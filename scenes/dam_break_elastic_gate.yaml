@@ -22,7 +22,7 @@ solids:
     clamp: {box: {min: [0.1, 0.079], max: [0.105, 0.085]}}
     material: {density: 1100, youngs_modulus: 12.0e6, poisson: 0.4}
 fluid_solver: {pcg: {tol: 1.0e-4, max_iter: 500}}
-coupling: {relaxation: 0.03}         # the added-mass ratio near the free end needs omega < 2 / (1 + m_a/m_s): 0.1 failed at 0.047 s
+coupling: {relaxation: 0.03}         # added mass near the free end needs omega < 2 / (1 + m_a/m_s): 0.1 failed at 0.047 s, 0.05 at 0.048 s
 probes:
   gate_tip: {kind: solid_point, body: gate, at: [0.105, 0.0]}
 output:
