@@ -73,7 +73,7 @@ from enum import IntEnum
 import numpy as np
 import taichi as ti
 
-from .neighbors import CellGrid
+from .neighbors import CellGrid, DomainError
 from .sph_kernel import SUPPORT, dw_dr_np, grad_w, w, w_np
 
 
@@ -100,7 +100,7 @@ Div = ti.types.struct(div=float, diag=float, bdir=float, n_surf=ti.i32)
 Sum = ti.types.struct(s=float, v=ti.types.vector(2, float))
 CG_BLOCK = 1  # CG iterations per kernel launch (unrolled: 4 cost 35 s of compile time, 1 costs ~9 s)
 Wet = ti.types.struct(ws=float, wsurf=float, u=ti.types.vector(2, float))
-Grad = ti.types.struct(form=float, g=ti.types.vector(2, float), n=ti.types.vector(2, float), rmin=float, vb=ti.types.vector(2, float))
+Grad = ti.types.struct(form=float, g=ti.types.vector(2, float), rmin=float)
 Ext = ti.types.struct(pw=float, rw=ti.types.vector(2, float), ws=float)
 
 
@@ -329,7 +329,7 @@ class FluidSolver:
             if cj != PClass.IDLE:
                 wab = -2.0 * self.V * rab.dot(gw) / (r2 + self.eta2)
                 acc.diag += wab
-                if cj == PClass.SURFACE or cj == PClass.DRY:
+                if self._dirichlet(cj):
                     acc.bdir += wab * self.p[j]  # Dirichlet value (0 in a run; tests set others)
                     if cj == PClass.SURFACE:
                         acc.n_surf += 1
@@ -342,7 +342,7 @@ class FluidSolver:
         cj = self.cls[j]
         if j != i and r2 < (SUPPORT * self.h) ** 2 and cj != PClass.IDLE:
             dj = 0.0
-            if cj != PClass.SURFACE and cj != PClass.DRY:
+            if not self._dirichlet(cj):
                 dj = self.z[j] + acc.v[1] * self.d[j]
             wab = -2.0 * self.V * rab.dot(grad_w(rab, self.h)) / (r2 + self.eta2)
             acc.s += wab * (acc.v[0] - dj)
@@ -374,10 +374,7 @@ class FluidSolver:
             else:  # symmetric form, eqs. [8, 10]: momentum-conserving, always repulsive for P > 0
                 acc.g += self.V * (self.p[i] + self.p[j]) * gw
             if self.kind[j] != Kind.FLUID and r2 < acc.rmin * acc.rmin:  # nearest boundary particle
-                r = ti.sqrt(r2)
-                acc.rmin = r
-                acc.n = -rab / r
-                acc.vb = self._boundary_velocity(j)
+                acc.rmin = ti.sqrt(r2)
 
     @ti.func
     def _pair_guard(self, i, j, acc: ti.template()):
@@ -498,7 +495,7 @@ class FluidSolver:
         for i in range(self.n):
             c = self.cls[i]
             self.near_fs[i] = 1 if c == PClass.SURFACE else 0
-            if c == PClass.SURFACE or c == PClass.IDLE or c == PClass.DRY:
+            if not self._unknown(i):
                 self.b[i] = 0.0
                 self.diag[i] = 1.0
             else:
@@ -525,9 +522,14 @@ class FluidSolver:
                 self.red[3] += self.b[i] ** 2
 
     @ti.func
+    def _dirichlet(self, c):
+        """Class c holds P = 0 (a value its neighbours' rows see): free surface, dry boundary."""
+        return c == PClass.SURFACE or c == PClass.DRY
+
+    @ti.func
     def _unknown(self, i):
         c = self.cls[i]
-        return c != PClass.SURFACE and c != PClass.IDLE and c != PClass.DRY
+        return not self._dirichlet(c) and c != PClass.IDLE
 
     @ti.func
     def _apply_row(self, i, beta):
@@ -613,7 +615,7 @@ class FluidSolver:
             c = self.cls[i]
             if c == PClass.BLEND:  # eq. [21], applied to the solved pressure (keeps A SPD)
                 self.p[i] *= self._alpha(self.div_r[i])
-            elif c == PClass.SURFACE or c == PClass.IDLE or c == PClass.DRY:
+            elif not self._unknown(i):
                 self.p[i] = 0.0
 
     @ti.kernel
@@ -644,8 +646,7 @@ class FluidSolver:
                 elif ti.static(self.grad_form == "hybrid"):
                     if self.near_fs[i] != 0:
                         form = 1.0
-                acc = Grad(form=form, g=ti.Vector.zero(float, 2), n=ti.Vector.zero(float, 2),
-                           rmin=self.contact * self.dx, vb=ti.Vector.zero(float, 2))
+                acc = Grad(form=form, g=ti.Vector.zero(float, 2), rmin=self.contact * self.dx)
                 self.grid.for_each_neighbor(i, self.xs[i], self._pair_gradp, acc)
                 vn = self.us[i] - dt / self.rho * acc.g  # eq. [18]
                 if acc.rmin < self.contact * self.dx:
@@ -700,7 +701,6 @@ class FluidSolver:
 
     # ---- the step -------------------------------------------------------------------------------
     def _rebuild(self):
-        from .neighbors import DomainError
         try:
             self.grid.build(self.xs, self.n)
         except DomainError as e:  # name the particle by its layout id, not its cell-order slot
