@@ -3,7 +3,7 @@
 A ``box`` is filled at the lattice points ``min + (i + 1/2) dx`` that lie inside it. A wall
 ``box_outline`` names a tank's inner faces; its ``layers`` rows of wall particles sit outside them
 (the floor and top rows span the corners). A solid's ``clamp`` box adds particles held at U = 0;
-wall particles inside a clamp (within dx/2) give way to the clamp's.
+wall particles inside a clamp (by dx/4 or more) give way to the clamp's.
 """
 from __future__ import annotations
 
@@ -113,7 +113,11 @@ def wall_layout(cfg: SceneConfig) -> Layout:
         else:
             x = outline_layers(w.shape.box_outline, dx, w.layers, w.open_top)
         for c in clamps:
-            x = x[~_inside(x, c, 0.49 * dx)]
+            # only the wall particles a quarter spacing or more inside the clamp box give way: with a
+            # margin outside it, a clamp off the wall's lattice (the baffle's faces at x = 0.286 and
+            # 0.298 on a 4 mm lattice from -0.012) cleared a 1.5 dx gap on either side of it in the
+            # floor, and a fluid particle went out through it at the obstacle's foot
+            x = x[~_inside(x, c, -0.25 * dx)]
         vel = np.tile(np.asarray(w.velocity, float), (len(x), 1))
         pieces.append((x, i, {"velocity": vel}))
     return _layout(pieces, names, ("velocity",))

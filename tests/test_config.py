@@ -105,3 +105,18 @@ def test_cli_run_with_a_bad_scene_exits_nonzero_with_one_line_and_simulates_noth
     lines = [l for l in r.stderr.splitlines() if l.strip()]
     assert len(lines) == 1 and key in lines[0], r.stderr
     assert not out.exists()
+
+
+@pytest.mark.parametrize("dx", [0.004, 0.0024])
+def test_a_clamp_off_the_wall_lattice_leaves_no_hole_in_the_floor(dx):
+    """The baffle is clamped in the tank floor with faces (0.286, 0.298) off the floor's lattice: the
+    floor's top layer, wall and clamp particles together, must have no gap a fluid particle fits
+    through (before the fix the wall gave way 0.49 dx around the clamp box: a 1.5-1.8 dx gap beside
+    it, and a water particle left the tank there)."""
+    import numpy as np
+    cfg = load_scene(SCENES / "elastic_baffle.yaml", overrides=[f"resolution.dx={dx}"])[0]
+    pts = np.concatenate([wall_layout(cfg).x, solid_layout(cfg).x])
+    xs = np.linspace(0.25, 0.33, 801)
+    probe = np.stack([xs, np.full_like(xs, -0.5 * dx)], axis=1)  # the floor's top row
+    gap = np.linalg.norm(probe[:, None] - pts[None], axis=-1).min(axis=1).max()
+    assert gap < 0.65 * dx  # a regular row: 0.5 dx between two particles
