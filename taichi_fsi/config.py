@@ -120,6 +120,12 @@ class Resolution:
     dx: float = req("initial particle spacing", "m", positive)
     h_factor: float = opt(1.2, "smoothing length h = h_factor * dx (METHOD.md section 1: 1.2)", "", positive)
     h: Optional[float] = opt(None, "smoothing length; overrides h_factor when set", "m", positive)
+    solid_dx: Optional[float] = opt(None, "particle spacing of the solid bodies (default: dx). A thin body needs 4 or more "
+                                    "particles through its thickness to bend like a plate (2 rows are 16 % soft or 22 % "
+                                    "stiff in period, docs/fluid.md); a finer solid than fluid keeps the fluid cheap. The "
+                                    "solid's smoothing length scales with it; in the fluid's pressure solve each solid "
+                                    "particle counts with its own volume solid_dx^2. Not coarser than dx when there is fluid",
+                                    "m", positive)
 
 
 @dataclass(frozen=True)
@@ -302,6 +308,11 @@ class FluidSolverConfig:
                             "unknown = kept in the solve (its row then sees only its few fluid neighbours, and its "
                             "pressure b/diag spikes: a spray particle next to it was shot off at 10-30 m/s in the dam break)",
                             choices=("dirichlet", "unknown"))
+    negative_pressure: str = opt("keep", "what happens to a negative solved pressure: keep (METHOD.md) or clip (P = max(P, 0) "
+                                 "before the pressure gradient and the load on the solid: water carries no tension, and "
+                                 "the period-2 flip-flop of particles squeezed between two boundaries (the gate's tip and "
+                                 "the floor: +/- 20, 30, 50 kPa on alternate steps) loses its negative half)",
+                                 choices=("keep", "clip"))
     boundary_regularization: float = opt(1.0e-3, "relative diagonal added to wall rows of the PPE so that a "
                                          "fluid-wall pocket with no free-surface particle stays non-singular", "", nonnegative)
 
@@ -422,6 +433,16 @@ class SceneConfig:
     def h(self) -> float:
         r = self.resolution
         return r.h if r.h is not None else r.h_factor * r.dx
+
+    @property
+    def solid_dx(self) -> float:
+        r = self.resolution
+        return r.solid_dx if r.solid_dx is not None else r.dx
+
+    @property
+    def solid_h(self) -> float:
+        """The solid's smoothing length: h scaled by solid_dx / dx (the same kernel-to-spacing ratio)."""
+        return self.h * self.solid_dx / self.dx
 
     @property
     def has_fluid(self) -> bool:
@@ -668,6 +689,9 @@ def _cross_check(cfg: SceneConfig):
             raise SceneError(f"solids.{name}.shape: must be a box")
         if s.clamp is not None and s.clamp.kind != "box":
             raise SceneError(f"solids.{name}.clamp: must be a box")
+    if cfg.fluids and cfg.solids and cfg.solid_dx > cfg.dx * (1 + 1e-9):
+        raise SceneError(f"resolution.solid_dx: {cfg.solid_dx:g} m is coarser than dx = {cfg.dx:g} m; the solid is a "
+                         f"boundary of the fluid and would leave gaps in it: give solid_dx <= dx")
     names = {}
     for section in ("fluids", "walls", "solids"):
         for n in getattr(cfg, section):

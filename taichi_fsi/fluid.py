@@ -25,6 +25,9 @@ Choices where METHOD.md leaves room (documented here, as it asks):
   ``w_ab = -2 V (r_ab . grad W_ab) / (r_ab^2 + eta^2) >= 0``, the negative of eq. [12] times rho.
   With one constant particle volume V = dx^2, ``w_ab = w_ba``: a weighted graph Laplacian, and the
   extra diagonal ``s_a >= 0`` keeps it symmetric positive definite once Dirichlet rows are removed.
+  Solid particles finer than the fluid (``resolution.solid_dx``) carry their own volume ``V_b``: every
+  neighbour sum weights b by ``V_b``, and the PPE pair weight is ``V_a V_b / V`` (row a scaled by
+  ``V_a / V``, its right-hand side too), which keeps ``w_ab = w_ba``.
 * **Free surface and blend.** ``div r < threshold`` (1.4): class SURFACE, P = 0, the unknown is
   removed (its neighbours keep the edge on their diagonal). ``threshold <= div r < threshold +
   blend_width``: class BLEND, solved like an interior particle, then its solved pressure is scaled
@@ -134,6 +137,7 @@ class FluidSolver:
         self.reg = float(fs.boundary_regularization)
         self.contact = float(fs.contact_distance)
         self.dry_dirichlet = fs.dry_boundary == "dirichlet"
+        self.clip_negative = fs.negative_pressure == "clip"
         self.ghost = fs.free_surface.ghost_extension
         self.w_full, self.sigma0 = _full_support_weight(self.h, self.dx, self.eta2)
         self.gamma = float(fs.density_invariance)
@@ -174,7 +178,9 @@ class FluidSolver:
         self.vb = ti.Vector.field(2, float, n)  # prescribed boundary velocity
         self.wet = ti.field(ti.i32, n)  # boundary particle below the free surface (last step's verdict)
         self.nb = ti.Vector.field(2, float, n)  # boundary outward normal (zero for fluid)
-        self._state = [self.x, self.xs, self.v, self.p, self.kind, self.oid, self.blk, self.vb, self.wet, self.nb]
+        self.vol = ti.field(float, n)  # particle volume: V = dx^2, solid particles solid_dx^2
+        self._state = [self.x, self.xs, self.v, self.p, self.kind, self.oid, self.blk, self.vb, self.wet, self.nb,
+                       self.vol]
         # per-step scratch (recomputed every step, never permuted)
         self.us = ti.Vector.field(2, float, n)
         self.div_r = ti.field(float, n)
@@ -238,6 +244,9 @@ class FluidSolver:
         self.blk.from_numpy(_pad(blk, self.x.shape[0]))
         self.vb.from_numpy(_pad(vb, self.x.shape[0]))
         self.wet.from_numpy(_pad((kind != int(Kind.FLUID)).astype(np.int32), self.x.shape[0]))
+        vol = np.full(self.n, self.V)
+        vol[self.solid_offset:] = float(cfg.solid_dx) ** 2
+        self.vol.from_numpy(_pad(vol, self.x.shape[0]))
         if self.n:
             self._rebuild()
             self._wall_normals()
@@ -263,15 +272,15 @@ class FluidSolver:
         if j != i and r2 < (SUPPORT * self.h) ** 2:
             gw = grad_w(rab, self.h)
             if self.kind[j] == Kind.FLUID or self.wet[j] != 0:  # dry boundary particles count as air
-                acc.div_r += -self.V * rab.dot(gw)  # div r, eq. [21]
-                acc.M += -self.V * rab.outer_product(gw)  # eq. [14]
-                acc.sigma += self.V * w(ti.sqrt(r2), self.h)
+                acc.div_r += -self.vol[j] * rab.dot(gw)  # div r, eq. [21]
+                acc.M += -self.vol[j] * rab.outer_product(gw)  # eq. [14]
+                acc.sigma += self.vol[j] * w(ti.sqrt(r2), self.h)
             vj = self.v[j]
             if self.kind[j] != Kind.FLUID:
                 vj = self._boundary_velocity(j)
-            acc.G += self.V * (vj - self.v[i]).outer_product(gw)
+            acc.G += self.vol[j] * (vj - self.v[i]).outer_product(gw)
             if ti.static(not self.turbulent):  # Morris viscosity, eq. [11]
-                acc.lap_u += self.V * 2.0 * self.nu * rab.dot(gw) / (r2 + self.eta2) * (self.v[i] - vj)
+                acc.lap_u += self.vol[j] * 2.0 * self.nu * rab.dot(gw) / (r2 + self.eta2) * (self.v[i] - vj)
 
     @ti.func
     def _alpha(self, div_r):
@@ -297,7 +306,7 @@ class FluidSolver:
     def _pair_wall_normal(self, i, j, acc: ti.template()):
         rab = self.xs[i] - self.xs[j]
         if j != i and self.kind[j] != Kind.FLUID and rab.norm_sqr() < (SUPPORT * self.h) ** 2:
-            acc.v += self.V * grad_w(rab, self.h)  # points into the wall
+            acc.v += self.vol[j] * grad_w(rab, self.h)  # points into the wall
 
     @ti.func
     def _pair_visc(self, i, j, acc: ti.template()):
@@ -311,7 +320,7 @@ class FluidSolver:
                 vj = self._boundary_velocity(j)
                 nu_t = self.nu_t[i]
             nu_eff = self.nu + 0.5 * (self.nu_t[i] + nu_t)
-            acc.v += self.V * 2.0 * nu_eff * rab.dot(gw) / (r2 + self.eta2) * (self.v[i] - vj)
+            acc.v += self.vol[j] * 2.0 * nu_eff * rab.dot(gw) / (r2 + self.eta2) * (self.v[i] - vj)
 
     @ti.func
     def _pair_div(self, i, j, acc: ti.template()):
@@ -324,10 +333,10 @@ class FluidSolver:
                 # eq. [17], corrected; a boundary row sees only its fluid neighbours: the relative
                 # motion of two boundary particles (an elastic body's own strain rate) is not the
                 # fluid's divergence and must not drive the fluid pressure
-                acc.div += self.V * (self.us[j] - self.us[i]).dot(gc)
+                acc.div += self.vol[j] * (self.us[j] - self.us[i]).dot(gc)
             cj = self.cls[j]
             if cj != PClass.IDLE:
-                wab = -2.0 * self.V * rab.dot(gw) / (r2 + self.eta2)
+                wab = -2.0 * self._vij(i, j) * rab.dot(gw) / (r2 + self.eta2)
                 acc.diag += wab
                 if self._dirichlet(cj):
                     acc.bdir += wab * self.p[j]  # Dirichlet value (0 in a run; tests set others)
@@ -344,7 +353,7 @@ class FluidSolver:
             dj = 0.0
             if not self._dirichlet(cj):
                 dj = self.z[j] + acc.v[1] * self.d[j]
-            wab = -2.0 * self.V * rab.dot(grad_w(rab, self.h)) / (r2 + self.eta2)
+            wab = -2.0 * self._vij(i, j) * rab.dot(grad_w(rab, self.h)) / (r2 + self.eta2)
             acc.s += wab * (acc.v[0] - dj)
 
     @ti.func
@@ -365,14 +374,14 @@ class FluidSolver:
             gw = grad_w(rab, self.h)
             if acc.form > 1.5:  # plain difference form, eq. [7] (Lind et al. 2012); dry / idle boundary as air
                 if self.kind[j] == Kind.FLUID or self.cls[j] == PClass.BOUNDARY:
-                    acc.g += self.V * (self.p[j] - self.p[i]) * gw
+                    acc.g += self.vol[j] * (self.p[j] - self.p[i]) * gw
             elif acc.form > 0.5:  # corrected difference form, eqs. [7, 13]: exact for linear P, blind to truncation
                 if self.kind[j] == Kind.FLUID or self.wet[j] != 0:  # the support L was built on
-                    acc.g += self.V * (self.p[j] - self.p[i]) * (self.L[i] @ gw)
+                    acc.g += self.vol[j] * (self.p[j] - self.p[i]) * (self.L[i] @ gw)
             elif ti.static(self.grad_form == "weighted"):  # self term weighted by kappa (2: symmetric)
-                acc.g += self.V * (self.p[j] + (self.kappa - 1.0) * self.p[i]) * gw
+                acc.g += self.vol[j] * (self.p[j] + (self.kappa - 1.0) * self.p[i]) * gw
             else:  # symmetric form, eqs. [8, 10]: momentum-conserving, always repulsive for P > 0
-                acc.g += self.V * (self.p[i] + self.p[j]) * gw
+                acc.g += self.vol[j] * (self.p[i] + self.p[j]) * gw
             if self.kind[j] != Kind.FLUID and r2 < acc.rmin * acc.rmin:  # nearest boundary particle
                 acc.rmin = ti.sqrt(r2)
 
@@ -381,7 +390,7 @@ class FluidSolver:
         if self.kind[j] != Kind.FLUID:
             rab = self.xs[i] - self.xs[j]
             r = rab.norm()
-            dc = self.contact * self.dx
+            dc = self.contact * 0.5 * (self.dx + ti.sqrt(self.vol[j]))  # mean spacing of the pair
             if r < dc and r > 0.0:
                 n = -rab / r  # towards the boundary particle
                 un = (acc.v - self._boundary_velocity(j)).dot(n)
@@ -407,7 +416,7 @@ class FluidSolver:
         self.stat[1] = 0.0
         for i in range(self.n):
             acc = Geo(div_r=0.0, M=ti.Matrix.zero(float, 2, 2), G=ti.Matrix.zero(float, 2, 2),
-                      lap_u=ti.Vector.zero(float, 2), sigma=self.V * w(0.0, self.h))
+                      lap_u=ti.Vector.zero(float, 2), sigma=self.vol[i] * w(0.0, self.h))
             self.grid.for_each_neighbor(i, self.xs[i], self._pair_geo, acc)
             self.div_r[i] = acc.div_r
             self.sigma[i] = acc.sigma
@@ -501,7 +510,7 @@ class FluidSolver:
             else:
                 acc = Div(div=0.0, diag=0.0, bdir=0.0, n_surf=0)
                 self.grid.for_each_neighbor(i, self.xs[i], self._pair_div, acc)
-                bi = -self.rho / dt * acc.div + acc.bdir
+                bi = -self.rho / dt * acc.div * (self.vol[i] / self.V) + acc.bdir  # row scaled by V_i / V
                 extra = 0.0
                 if c == PClass.BOUNDARY:
                     extra = self.reg * acc.diag  # weak pin: no Dirichlet-free (singular) component
@@ -520,6 +529,13 @@ class FluidSolver:
                     self.near_fs[i] = 1
                 self.diag[i] = ti.max(acc.diag + extra, 1e-30)
                 self.red[3] += self.b[i] ** 2
+
+    @ti.func
+    def _vij(self, i, j):
+        """Volume weight of the PPE pair (i, j): V_i V_j / V. Row i is the Laplacian row with neighbour
+        volumes V_j, scaled by V_i / V (its right-hand side too), so the operator stays symmetric when
+        solid particles are finer than the fluid's (resolution.solid_dx); V_i = V_j = V otherwise."""
+        return self.vol[i] * self.vol[j] / self.V
 
     @ti.func
     def _dirichlet(self, c):
@@ -617,6 +633,8 @@ class FluidSolver:
                 self.p[i] *= self._alpha(self.div_r[i])
             elif not self._unknown(i):
                 self.p[i] = 0.0
+            if ti.static(self.clip_negative):
+                self.p[i] = ti.max(self.p[i], 0.0)  # fluid_solver.negative_pressure: clip
 
     @ti.kernel
     def _boundary_pressure(self):
@@ -695,7 +713,7 @@ class FluidSolver:
             if self.kind[i] == Kind.FLUID or c == PClass.BOUNDARY:
                 r = (pts[m] - self.x[i]).norm()
                 if r < SUPPORT * self.h:
-                    wk = self.V * w(r, self.h)
+                    wk = self.vol[i] * w(r, self.h)
                     out[m] += wk * self.p[i]
                     wsum[m] += wk
 

@@ -83,8 +83,9 @@ def fluid_layout(cfg: SceneConfig) -> Layout:
 
 
 def solid_layout(cfg: SceneConfig) -> Layout:
-    """Solid particles: each body's box plus its clamp box; extra['clamped'] flags clamp particles."""
-    dx = cfg.dx
+    """Solid particles (at resolution.solid_dx): each body's box plus its clamp box; extra['clamped']
+    flags clamp particles."""
+    dx = cfg.solid_dx
     names = list(cfg.solids)
     pieces = []
     for i, s in enumerate(cfg.solids.values()):

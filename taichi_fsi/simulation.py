@@ -72,7 +72,7 @@ def estimated_limits(cfg: SceneConfig):
         cp = max(s.material.p_wave_speed for s in cfg.solids.values())
         out["solid_sound_speed_c0"] = {n: s.material.sound_speed for n, s in cfg.solids.items()}
         out["solid_p_wave_speed"] = cp
-        out["solid_dt"] = cfg.solid_solver.dt_safety * cfg.h / cp
+        out["solid_dt"] = cfg.solid_solver.dt_safety * cfg.solid_h / cp
         if cfg.has_fluid:
             out["solid_substeps_per_fluid_step"] = solid_substeps(cfg, out["fluid_dt"], out["solid_dt"])
     return out

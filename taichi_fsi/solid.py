@@ -169,7 +169,7 @@ def mirror_partners(cfg: SceneConfig, x, block, clamped):
     other particle); mirror_of (n,) is the inverse map."""
     n = len(x)
     ghost_of = np.full(n, -1, np.int32)
-    dx = cfg.dx
+    dx = cfg.solid_dx
     for bi, (name, s) in enumerate(cfg.solids.items()):
         if s.clamp is None or s.clamp_condition != "mirror":
             continue
@@ -229,8 +229,8 @@ class SolidSolver:
         self.cfg = cfg
         self.names = list(layout.names)
         n = self.n = int(layout.n)
-        self.h = float(cfg.h)
-        self.vol = float(cfg.dx) ** 2  # reference volume V0 of every particle (2D)
+        self.h = float(cfg.solid_h)
+        self.vol = float(cfg.solid_dx) ** 2  # reference volume V0 of every particle (2D)
         av = cfg.solid_solver.artificial_viscosity
         self.alpha, self.beta = float(av.alpha), float(av.beta)
         self.viscous = self.alpha > 0.0 or self.beta > 0.0

@@ -16,8 +16,12 @@ CASES = [
     ("dam_break_shift_none", "dam_break", ["shifting.scheme=none"], 1.0),
     ("dam_break_shift_paper", "dam_break", ["shifting.scheme=paper"], 1.0),
     ("dam_break_shift_fickian", "dam_break", ["shifting.scheme=fickian"], 1.0),
+    ("dam_break_shift_none_clip", "dam_break", ["shifting.scheme=none", "fluid_solver.negative_pressure=clip"], 1.0),
 ] + [(f"gate_E{e}MPa", "dam_break_elastic_gate", [f"solids.gate.material.youngs_modulus={e}e6"], 0.4)
-     for e in (1, 4, 12, 25, 50)]
+     for e in (1, 4, 12, 25, 50)] + [
+    ("gate_E4MPa_clip", "dam_break_elastic_gate", ["solids.gate.material.youngs_modulus=4e6",
+                                                   "fluid_solver.negative_pressure=clip"], 0.4),
+]
 
 
 def run_stress(out=None, only=None, quick=False, log=print):

@@ -8,8 +8,9 @@ from taichi_fsi.simulation import Simulation
 DX = 0.004
 
 
-def _tank_with_plate(E=2.0e6, depth=0.12, height=0.06, end=0.1, **extra):
-    """A 0.24 m wide tank, water `depth` deep on both sides of a clamped vertical plate in the middle."""
+def _tank_with_plate(E=2.0e6, depth=0.12, height=0.06, end=0.1, solid_dx=None, **extra):
+    """A 0.24 m wide tank, water `depth` deep on both sides of a clamped vertical plate in the middle
+    (solid_dx: the plate's own particle spacing, finer than the water's)."""
     raw = {
         "name": "plate_in_tank", "domain": {"min": [-0.03, -0.05], "max": [0.27, 0.25]},
         "resolution": {"dx": DX}, "time": {"end": end}, "gravity": [0.0, -9.81],
@@ -25,6 +26,8 @@ def _tank_with_plate(E=2.0e6, depth=0.12, height=0.06, end=0.1, **extra):
     }
     if height < depth:  # water over the plate too
         raw["fluids"]["over"] = {"shape": {"box": {"min": [0.108, height], "max": [0.132, depth]}}}
+    if solid_dx is not None:
+        raw["resolution"]["solid_dx"] = solid_dx
     raw.update(extra)
     return Simulation(build_scene(raw), raw, render=False)
 
@@ -38,8 +41,9 @@ def test_a_clamped_plate_in_still_water_with_equal_depth_on_both_sides_stays_at_
     assert np.abs(sim.probes()["tip_ux"]).max() < 0.02 * DX
 
 
-def test_fluid_force_on_the_solid_is_minus_the_solid_force_on_the_fluid_at_every_step():
-    sim = _tank_with_plate(end=1.0)
+@pytest.mark.parametrize("solid_dx", [None, DX / 2])
+def test_fluid_force_on_the_solid_is_minus_the_solid_force_on_the_fluid_at_every_step(solid_dx):
+    sim = _tank_with_plate(end=1.0, solid_dx=solid_dx)
     worst = 0.0
     for _ in range(15):
         sim.step()
@@ -50,17 +54,19 @@ def test_fluid_force_on_the_solid_is_minus_the_solid_force_on_the_fluid_at_every
     assert worst < 1e-10
 
 
-def test_a_stiff_plate_in_a_tank_carries_the_hydrostatic_pressure_on_its_face():
+@pytest.mark.parametrize("solid_dx", [None, DX / 2])
+def test_a_stiff_plate_in_a_tank_carries_the_hydrostatic_pressure_on_its_face(solid_dx):
     """The plate's wetted face carries the hydrostatic gradient rho g and the same pressure as the
     tank's rigid side wall at the same height (at this coarse dx the fluid solver itself reads about
     rho g dx above rho g (depth - y) on every boundary, which is the fluid's resolution error)."""
     depth = 0.12
-    sim = _tank_with_plate(E=2.0e8, depth=depth, height=0.1, end=0.05)
+    sim = _tank_with_plate(E=2.0e8, depth=depth, height=0.1, end=0.05, solid_dx=solid_dx)
+    sdx = solid_dx or DX
     sim.run()
     assert sim.status == "ok", sim.message
     parts = sim.particles()
     s, w = parts["solid"], parts["wall"]
-    face = (np.abs(s["X0"][:, 0] - (0.108 + DX / 2)) < 1e-9) & (s["X0"][:, 1] > 0.02) & (s["X0"][:, 1] < 0.08)
+    face = (np.abs(s["X0"][:, 0] - (0.108 + sdx / 2)) < 1e-9) & (s["X0"][:, 1] > 0.02) & (s["X0"][:, 1] < 0.08)
     y, p = s["X0"][face, 1], s["p"][face]
     slope = -np.polyfit(y, p, 1)[0]
     assert slope == pytest.approx(1000 * 9.81, rel=0.05)

@@ -197,3 +197,21 @@ def test_water_pressed_into_a_dry_corner_stays_inside_the_walls():
         xf = x[f.kind.to_numpy()[:f.n] == Kind.FLUID]
         assert xf[:, 0].max() < 0.3 + 0.25 * dx and xf[:, 1].min() > -0.25 * dx, \
             (sim.t, xf[:, 0].max(), xf[:, 1].min())
+
+
+def test_clipping_negative_pressure_leaves_tension_free_still_water_unchanged(scene_path):
+    """fluid_solver.negative_pressure: clip must only act where the solve gives tension: in still
+    water (hydrostatic, P >= 0 everywhere) the clipped run reads the same bottom pressure, step by
+    step, as the plain one; and no particle's pressure is negative after a clipped step."""
+    from taichi_fsi.simulation import Simulation
+    runs = {}
+    for mode in ("keep", "clip"):
+        sim = Simulation.from_scene(scene_path("hydrostatic"), render=False, overrides={
+            "time.end": 0.05, "resolution.dx": 0.02, "fluid_solver.negative_pressure": mode})
+        sim.run()
+        assert sim.status == "ok", sim.message
+        runs[mode] = np.asarray(sim.probes()["p_bottom"])
+        if mode == "clip":
+            assert sim.fluid.p.to_numpy()[:sim.fluid.n].min() >= 0.0
+    assert len(runs["keep"]) == len(runs["clip"]) > 5
+    assert np.allclose(runs["clip"], runs["keep"], rtol=1e-6, atol=1e-6 * 1000 * 9.81 * 0.3)
