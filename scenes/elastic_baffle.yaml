@@ -1,11 +1,14 @@
 # Dam break on an elastic obstacle: Walhorn et al. 2005, Idelsohn et al. 2008 (paper Fig. 10-12).
 # Closed tank 0.584 m square; water column 0.146 m wide x 0.292 m high against the left wall,
 # released from hydrostatic rest; elastic obstacle b = 0.012 m wide x 0.08 m high (faces at
-# x = 0.286 and 0.298) clamped in the floor. dx = 2.4 mm as in the paper.
+# x = 0.286 and 0.298) clamped in the floor. Default dx = 3 mm (4 particles through the obstacle;
+# 0.5 s in ~9 min on 2 cores, the 10-minute budget); the paper's dx = 2.4 mm is
+# `--set resolution.dx=0.0024` (2-3 times longer). First peak against dx (README): 71.9 mm at 4 mm,
+# 58.0 mm at 3 mm, 53.5 mm at 2.4 mm; the published 41-49 mm.
 name: elastic_baffle
 benchmark: elastic_baffle
 domain: {min: [-0.02, -0.03], max: [0.604, 0.604]}
-resolution: {dx: 0.0024}
+resolution: {dx: 0.003}
 time: {end: 0.5, cfl: 0.2}
 gravity: [0.0, -9.81]
 fluids:
