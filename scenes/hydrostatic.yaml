@@ -16,8 +16,18 @@ walls:
     open_top: true
 fluid_solver:
   pcg: {tol: 1.0e-6, max_iter: 500}
-  pressure_gradient: hybrid        # corrected difference at the surface: a still surface row balances
-shifting: {scheme: paper}            # without shifting the contact lines at the walls go unstable (docs/fluid.md)
+  # the consistent pair for still water (docs/fluid.md, session 3): a gradient exact for the linear
+  # hydrostatic P and wall pressures extrapolated hydrostatically (with the PPE's own wall values the
+  # wall column next to the water line is ~0.6 rho g dx too high and drives a circulation up the walls)
+  pressure_gradient: corrected_difference
+  wall_pressure: adami_strict
+  density_invariance: 0.01         # Asai et al. 2012: stops the projection's slow compression (-1.4 %/s of height)
+# no shifting: with the consistent pair above the still tank needs none (2 s: max speed 0.41 % of
+# sqrt(g H)); with shifting paper the contact lines go at ~1.6 s (the Shifter counts the dry walls
+# the fluid counts as air; making them agree holds 5 s but shifts water into a dry corner's wall row,
+# docs/fluid.md)
+shifting: {scheme: none}
 probes:
   p_bottom: {kind: pressure, at: [0.25, 0.005]}
+  u_max: {kind: fluid_max_speed}
 output: {every: 0.05, frames: false, video: false, snapshots: [2.0]}

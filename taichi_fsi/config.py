@@ -294,10 +294,14 @@ class FluidSolverConfig:
     gradient_kappa: float = opt(1.0, "weight kappa of the P_a sum_b V grad W_ab self term of the weighted pressure gradient "
                                 "(1: the plain neighbour sum, half the symmetric form's self term: repulsive, and the "
                                 "projection's divergence map keeps its eigenvalues above -1, see docs/fluid.md)", "", None)
-    wall_pressure: str = opt("solve", "wall pressure in the fluid's gradient: solve (the PPE's own wall unknowns) or adami "
-                             "(re-extrapolated from the fluid with the hydrostatic term, Adami et al. 2012; experimental: "
-                             "fixes the floor row of a still tank but went unstable in the dam break)",
-                             choices=("solve", "adami"))
+    wall_pressure: str = opt("solve", "wall pressure in the fluid's gradient: solve (the PPE's own wall unknowns), adami "
+                             "(re-extrapolated from the fluid with the hydrostatic term, Adami et al. 2012, never below the "
+                             "solved value; experimental: fixes the floor row of a still tank but went unstable in the dam "
+                             "break) or adami_strict (the extrapolation alone, clamped at 0: hydrostatic walls exactly, also "
+                             "next to the water line, where the solved value of a wall column away from the water is "
+                             "~0.6 rho g dx too high and drives a circulation; with pressure_gradient: corrected_difference "
+                             "it holds the still tank, docs/fluid.md)",
+                             choices=("solve", "adami", "adami_strict"))
     density_invariance: float = opt(0.0, "relaxed density-invariance term gamma (Asai et al. 2012) added to the PPE source of "
                                     "interior particles: gamma rho (sigma - sigma0) / (sigma0 dt^2), sigma = sum V W; 0 = off "
                                     "(METHOD.md's pure velocity-divergence PPE)", "", nonnegative)
@@ -361,13 +365,14 @@ class CouplingConfig:
                             "m_a/m_s > 1 needs omega < 4/(2 + m_a/m_s))", "", cfl_range)
 
 
-PROBE_KINDS = ("solid_point", "fluid_front", "pressure")
+PROBE_KINDS = ("solid_point", "fluid_front", "pressure", "fluid_max_speed")
 
 
 @dataclass(frozen=True)
 class Probe:
     kind: str = req("solid_point (columns <name>_ux, <name>_uy), fluid_front (largest fluid x: <name>), "
-                    "pressure (kernel-interpolated fluid pressure at `at`: <name>)", choices=PROBE_KINDS)
+                    "pressure (kernel-interpolated fluid pressure at `at`: <name>), fluid_max_speed (largest fluid particle "
+                    "speed of the last step: <name>)", choices=PROBE_KINDS)
     body: Optional[str] = opt(None, "solid_point: the solid block; fluid_front: the fluid block (default all fluid)")
     at: Optional[Vec2] = opt(None, "solid_point: reference position (nearest particle is used); pressure: sample point", "m")
 
@@ -736,6 +741,11 @@ def _cross_check(cfg: SceneConfig):
                 raise SceneError(f"{path}: a pressure probe needs a fluid block")
             if p.body is not None:
                 raise SceneError(f"{path}.body: a pressure probe takes no body")
+        elif p.kind == "fluid_max_speed":
+            if not cfg.fluids:
+                raise SceneError(f"{path}: a fluid_max_speed probe needs a fluid block")
+            if p.body is not None or p.at is not None:
+                raise SceneError(f"{path}: a fluid_max_speed probe takes no body and no at")
     if cfg.time.dt is not None and cfg.time.dt > cfg.time.end:
         raise SceneError(f"time.dt = {cfg.time.dt}: must not exceed time.end = {cfg.time.end}")
 

@@ -49,7 +49,9 @@ Choices where METHOD.md leaves room (documented here, as it asks):
   with no surface particle would otherwise make A singular (seen after the dam-break impact).
   ``wall_pressure: adami`` re-extrapolates the wall pressure for the gradient (Adami et al. 2012);
   it makes the still tank's floor row exact but lets the dam-break toe through the floor, so it is
-  off by default. Solid particles will join as moving boundary particles exactly like walls, with
+  off by default. ``adami_strict`` uses the extrapolation alone (``adami`` keeps the solved value
+  where it is higher): with the corrected difference gradient, exact for the linear hydrostatic P,
+  it is the consistent pair that holds the still tank (the scene's choice). Solid particles will join as moving boundary particles exactly like walls, with
   their own velocity (``_boundary_velocity`` is the one place).
 * **Pressure gradient** (``pressure_gradient``): ``symmetric`` (default, eqs. [8, 10]) conserves
   momentum and always pushes particles apart, so nothing enters a wall; on a free surface its
@@ -133,7 +135,8 @@ class FluidSolver:
         self.pcg_tol = float(fs.pcg.tol)
         self.pcg_max = int(fs.pcg.max_iter)
         self.warm = bool(fs.pcg.warm_start)
-        self.wall_extrapolate = fs.wall_pressure == "adami"
+        self.wall_extrapolate = fs.wall_pressure in ("adami", "adami_strict")
+        self.wall_strict = fs.wall_pressure == "adami_strict"
         self.reg = float(fs.boundary_regularization)
         self.contact = float(fs.contact_distance)
         self.dry_dirichlet = fs.dry_boundary == "dirichlet"
@@ -648,7 +651,11 @@ class FluidSolver:
                     # clamped at 0: above the water line the extrapolation would suck the fluid up
                     # never below the solved value: the solve's wall pressure is what stops a
                     # particle at the contact line from entering the wall
-                    self.p[i] = ti.max((acc.pw + self.rho * self.g.dot(acc.rw)) / acc.ws, self.p[i], 0.0)
+                    pe = (acc.pw + self.rho * self.g.dot(acc.rw)) / acc.ws
+                    if ti.static(self.wall_strict):
+                        self.p[i] = ti.max(pe, 0.0)  # adami_strict: the extrapolation alone
+                    else:
+                        self.p[i] = ti.max(pe, self.p[i], 0.0)
 
     @ti.kernel
     def _correct_advect(self, dt: float):

@@ -5,6 +5,7 @@ Kinds (config.PROBE_KINDS):
   ``<name>_ux``, ``<name>_uy`` (displacement from the reference position).
 - ``fluid_front``: largest x of the fluid (of ``body`` if given); column ``<name>``.
 - ``pressure``: kernel-interpolated fluid pressure at ``at`` (Shepard-normalised); column ``<name>``.
+- ``fluid_max_speed``: the largest fluid particle speed of the last step; column ``<name>``.
 
 Probes read from the solvers' query methods only; they never reach into kernels.
 """
@@ -20,6 +21,7 @@ class ProbeSet:
         self._solid = []  # (name, particle index)
         self._front = []  # (name, block or None)
         self._pressure = []  # (name, point)
+        self._speed = []  # names
         for name, p in cfg.probes.items():
             if p.kind == "solid_point":
                 self._solid.append((name, sim.solid.nearest_particle(p.body, p.at)))
@@ -29,6 +31,10 @@ class ProbeSet:
                 self.columns.append(name)
             elif p.kind == "pressure":
                 self._pressure.append((name, p.at))
+                self.columns.append(name)
+        for name, p in cfg.probes.items():  # after the pressure columns (sample() appends in this order)
+            if p.kind == "fluid_max_speed":
+                self._speed.append(name)
                 self.columns.append(name)
         every = cfg.output.probe_every
         self._every = every
@@ -49,6 +55,7 @@ class ProbeSet:
             row.append(self.sim.fluid.front(block))
         if len(self._points):
             row += list(self.sim.fluid.pressure_at(self._points))
+        row += [self.sim.fluid.u_max for _ in self._speed]
         self.rows.append(row)
 
     def table(self):

@@ -2,7 +2,9 @@
 
 Theory: p = rho |g| (H - y) at the probe height y, H the water depth; at rest the speed is 0.
 Metrics: ``p_bottom_error`` (relative, time-mean over the last 10 % of the run), ``p_bottom_theory``,
-``max_speed`` (largest fluid particle speed at the end) and ``max_speed_over_sqrt_gH``,
+``max_speed`` (largest fluid particle speed at the end) and ``max_speed_over_sqrt_gH``; with a
+``fluid_max_speed`` probe also ``max_speed_run`` / ``max_speed_run_over_sqrt_gH`` (the largest over
+the whole run: the issue's "stays below"),
 ``surface_rms`` (RMS height of the top particle layer about its mean, in dx), ``particles_lost``.
 Shifting ablation (issue 5, definitions in ``_surface_metrics``): ``p_bottom_noise`` (std of p_bottom
 about its centred 0.05 s moving average, in Pa; ``p_bottom_noise_rel`` the same over the theory),
@@ -39,6 +41,11 @@ def metrics(cfg, probes, sim):
     out["p_bottom_noise"] = noise
     out["p_bottom_noise_rel"] = noise / p_th
     out["p_bottom_noise_samples"] = n
+    speed_probes = [n for n, pr in cfg.probes.items() if pr.kind == "fluid_max_speed"]
+    if speed_probes:
+        vmax = float(np.max(probes[speed_probes[0]]))
+        out["max_speed_run"] = vmax
+        out["max_speed_run_over_sqrt_gH"] = vmax / np.sqrt(g * H)
     if sim is not None and sim.fluid is not None:
         fl = sim.particles()["fluid"]
         speed = np.linalg.norm(fl["v"], axis=1)
