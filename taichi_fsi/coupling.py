@@ -67,7 +67,7 @@ class Coupling:
         rab = f.xs[i] - f.xs[j]
         near = j != i and rab.norm_sqr() < (SUPPORT * f.h) ** 2
         if near and (f.kind[j] == self.KF or (ti.static(self.with_solid) and f.kind[j] == self.KS)):
-            acc += f.vol[j] * (f.p[i] + f.p[j]) * grad_w(rab, f.h)  # eq. [47]
+            acc += f.volume(j) * (f.p[i] + f.p[j]) * grad_w(rab, f.h)  # eq. [47]
 
     @ti.kernel
     def load(self):
@@ -91,7 +91,7 @@ class Coupling:
         rab = f.xs[i] - f.xs[j]
         if j != i and rab.norm_sqr() < (SUPPORT * f.h) ** 2:
             if (f.kind[i] == self.KS and f.kind[j] == self.KF) or (f.kind[i] == self.KF and f.kind[j] == self.KS):
-                acc += f.vol[j] * (f.p[i] + f.p[j]) * grad_w(rab, f.h)
+                acc += f.volume(j) * (f.p[i] + f.p[j]) * grad_w(rab, f.h)
 
     @ti.kernel
     def _exchange(self):
@@ -102,7 +102,7 @@ class Coupling:
             if f.kind[i] == self.KS or f.kind[i] == self.KF:
                 acc = ti.Vector.zero(float, 2)
                 f.grid.for_each_neighbor(i, f.xs[i], self._pair_cross, acc)
-                force = -f.vol[i] * acc  # m_a * (-(1/rho_a) acc) with m_a = rho_a V_a
+                force = -f.volume(i) * acc  # m_a * (-(1/rho_a) acc) with m_a = rho_a V_a
                 if f.kind[i] == self.KS:
                     self.net[0] += force
                 else:

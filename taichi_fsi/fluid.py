@@ -117,6 +117,7 @@ class FluidSolver:
         self.h = float(cfg.h)
         self.dx = float(cfg.dx)
         self.V = self.dx * self.dx
+        self.Vs = float(cfg.solid_dx) ** 2  # volume of a solid particle (resolution.solid_dx), see volume()
         self.eta2 = (0.1 * self.h) ** 2
         blocks = list(cfg.fluids.values())
         rhos = {b.density for b in blocks}
@@ -181,9 +182,7 @@ class FluidSolver:
         self.vb = ti.Vector.field(2, float, n)  # prescribed boundary velocity
         self.wet = ti.field(ti.i32, n)  # boundary particle below the free surface (last step's verdict)
         self.nb = ti.Vector.field(2, float, n)  # boundary outward normal (zero for fluid)
-        self.vol = ti.field(float, n)  # particle volume: V = dx^2, solid particles solid_dx^2
-        self._state = [self.x, self.xs, self.v, self.p, self.kind, self.oid, self.blk, self.vb, self.wet, self.nb,
-                       self.vol]
+        self._state = [self.x, self.xs, self.v, self.p, self.kind, self.oid, self.blk, self.vb, self.wet, self.nb]
         # per-step scratch (recomputed every step, never permuted)
         self.us = ti.Vector.field(2, float, n)
         self.div_r = ti.field(float, n)
@@ -247,9 +246,6 @@ class FluidSolver:
         self.blk.from_numpy(_pad(blk, self.x.shape[0]))
         self.vb.from_numpy(_pad(vb, self.x.shape[0]))
         self.wet.from_numpy(_pad((kind != int(Kind.FLUID)).astype(np.int32), self.x.shape[0]))
-        vol = np.full(self.n, self.V)
-        vol[self.solid_offset:] = float(cfg.solid_dx) ** 2
-        self.vol.from_numpy(_pad(vol, self.x.shape[0]))
         if self.n:
             self._rebuild()
             self._wall_normals()
@@ -274,16 +270,17 @@ class FluidSolver:
         r2 = rab.norm_sqr()
         if j != i and r2 < (SUPPORT * self.h) ** 2:
             gw = grad_w(rab, self.h)
+            Vj = self.volume(j)
             if self.kind[j] == Kind.FLUID or self.wet[j] != 0:  # dry boundary particles count as air
-                acc.div_r += -self.vol[j] * rab.dot(gw)  # div r, eq. [21]
-                acc.M += -self.vol[j] * rab.outer_product(gw)  # eq. [14]
-                acc.sigma += self.vol[j] * w(ti.sqrt(r2), self.h)
+                acc.div_r += -Vj * rab.dot(gw)  # div r, eq. [21]
+                acc.M += -Vj * rab.outer_product(gw)  # eq. [14]
+                acc.sigma += Vj * w(ti.sqrt(r2), self.h)
             vj = self.v[j]
             if self.kind[j] != Kind.FLUID:
                 vj = self._boundary_velocity(j)
-            acc.G += self.vol[j] * (vj - self.v[i]).outer_product(gw)
+            acc.G += Vj * (vj - self.v[i]).outer_product(gw)
             if ti.static(not self.turbulent):  # Morris viscosity, eq. [11]
-                acc.lap_u += self.vol[j] * 2.0 * self.nu * rab.dot(gw) / (r2 + self.eta2) * (self.v[i] - vj)
+                acc.lap_u += Vj * 2.0 * self.nu * rab.dot(gw) / (r2 + self.eta2) * (self.v[i] - vj)
 
     @ti.func
     def _alpha(self, div_r):
@@ -309,7 +306,7 @@ class FluidSolver:
     def _pair_wall_normal(self, i, j, acc: ti.template()):
         rab = self.xs[i] - self.xs[j]
         if j != i and self.kind[j] != Kind.FLUID and rab.norm_sqr() < (SUPPORT * self.h) ** 2:
-            acc.v += self.vol[j] * grad_w(rab, self.h)  # points into the wall
+            acc.v += self.volume(j) * grad_w(rab, self.h)  # points into the wall
 
     @ti.func
     def _pair_visc(self, i, j, acc: ti.template()):
@@ -323,7 +320,7 @@ class FluidSolver:
                 vj = self._boundary_velocity(j)
                 nu_t = self.nu_t[i]
             nu_eff = self.nu + 0.5 * (self.nu_t[i] + nu_t)
-            acc.v += self.vol[j] * 2.0 * nu_eff * rab.dot(gw) / (r2 + self.eta2) * (self.v[i] - vj)
+            acc.v += self.volume(j) * 2.0 * nu_eff * rab.dot(gw) / (r2 + self.eta2) * (self.v[i] - vj)
 
     @ti.func
     def _pair_div(self, i, j, acc: ti.template()):
@@ -336,7 +333,7 @@ class FluidSolver:
                 # eq. [17], corrected; a boundary row sees only its fluid neighbours: the relative
                 # motion of two boundary particles (an elastic body's own strain rate) is not the
                 # fluid's divergence and must not drive the fluid pressure
-                acc.div += self.vol[j] * (self.us[j] - self.us[i]).dot(gc)
+                acc.div += self.volume(j) * (self.us[j] - self.us[i]).dot(gc)
             cj = self.cls[j]
             if cj != PClass.IDLE:
                 wab = -2.0 * self._vij(i, j) * rab.dot(gw) / (r2 + self.eta2)
@@ -377,14 +374,14 @@ class FluidSolver:
             gw = grad_w(rab, self.h)
             if acc.form > 1.5:  # plain difference form, eq. [7] (Lind et al. 2012); dry / idle boundary as air
                 if self.kind[j] == Kind.FLUID or self.cls[j] == PClass.BOUNDARY:
-                    acc.g += self.vol[j] * (self.p[j] - self.p[i]) * gw
+                    acc.g += self.volume(j) * (self.p[j] - self.p[i]) * gw
             elif acc.form > 0.5:  # corrected difference form, eqs. [7, 13]: exact for linear P, blind to truncation
                 if self.kind[j] == Kind.FLUID or self.wet[j] != 0:  # the support L was built on
-                    acc.g += self.vol[j] * (self.p[j] - self.p[i]) * (self.L[i] @ gw)
+                    acc.g += self.volume(j) * (self.p[j] - self.p[i]) * (self.L[i] @ gw)
             elif ti.static(self.grad_form == "weighted"):  # self term weighted by kappa (2: symmetric)
-                acc.g += self.vol[j] * (self.p[j] + (self.kappa - 1.0) * self.p[i]) * gw
+                acc.g += self.volume(j) * (self.p[j] + (self.kappa - 1.0) * self.p[i]) * gw
             else:  # symmetric form, eqs. [8, 10]: momentum-conserving, always repulsive for P > 0
-                acc.g += self.vol[j] * (self.p[i] + self.p[j]) * gw
+                acc.g += self.volume(j) * (self.p[i] + self.p[j]) * gw
             if self.kind[j] != Kind.FLUID and r2 < acc.rmin * acc.rmin:  # nearest boundary particle
                 acc.rmin = ti.sqrt(r2)
 
@@ -393,7 +390,7 @@ class FluidSolver:
         if self.kind[j] != Kind.FLUID:
             rab = self.xs[i] - self.xs[j]
             r = rab.norm()
-            dc = self.contact * 0.5 * (self.dx + ti.sqrt(self.vol[j]))  # mean spacing of the pair
+            dc = self.contact * 0.5 * (self.dx + ti.sqrt(self.volume(j)))  # mean spacing of the pair
             if r < dc and r > 0.0:
                 n = -rab / r  # towards the boundary particle
                 un = (acc.v - self._boundary_velocity(j)).dot(n)
@@ -419,7 +416,7 @@ class FluidSolver:
         self.stat[1] = 0.0
         for i in range(self.n):
             acc = Geo(div_r=0.0, M=ti.Matrix.zero(float, 2, 2), G=ti.Matrix.zero(float, 2, 2),
-                      lap_u=ti.Vector.zero(float, 2), sigma=self.vol[i] * w(0.0, self.h))
+                      lap_u=ti.Vector.zero(float, 2), sigma=self.volume(i) * w(0.0, self.h))
             self.grid.for_each_neighbor(i, self.xs[i], self._pair_geo, acc)
             self.div_r[i] = acc.div_r
             self.sigma[i] = acc.sigma
@@ -513,7 +510,7 @@ class FluidSolver:
             else:
                 acc = Div(div=0.0, diag=0.0, bdir=0.0, n_surf=0)
                 self.grid.for_each_neighbor(i, self.xs[i], self._pair_div, acc)
-                bi = -self.rho / dt * acc.div * (self.vol[i] / self.V) + acc.bdir  # row scaled by V_i / V
+                bi = -self.rho / dt * acc.div * (self.volume(i) / self.V) + acc.bdir  # row scaled by V_i / V
                 extra = 0.0
                 if c == PClass.BOUNDARY:
                     extra = self.reg * acc.diag  # weak pin: no Dirichlet-free (singular) component
@@ -534,11 +531,19 @@ class FluidSolver:
                 self.red[3] += self.b[i] ** 2
 
     @ti.func
+    def volume(self, j):
+        """Volume of particle j: V = dx^2, a solid particle's solid_dx^2 (the one place it is decided)."""
+        v = self.V
+        if self.kind[j] == Kind.SOLID:
+            v = self.Vs
+        return v
+
+    @ti.func
     def _vij(self, i, j):
         """Volume weight of the PPE pair (i, j): V_i V_j / V. Row i is the Laplacian row with neighbour
         volumes V_j, scaled by V_i / V (its right-hand side too), so the operator stays symmetric when
         solid particles are finer than the fluid's (resolution.solid_dx); V_i = V_j = V otherwise."""
-        return self.vol[i] * self.vol[j] / self.V
+        return self.volume(i) * self.volume(j) / self.V
 
     @ti.func
     def _dirichlet(self, c):
@@ -720,7 +725,7 @@ class FluidSolver:
             if self.kind[i] == Kind.FLUID or c == PClass.BOUNDARY:
                 r = (pts[m] - self.x[i]).norm()
                 if r < SUPPORT * self.h:
-                    wk = self.vol[i] * w(r, self.h)
+                    wk = self.volume(i) * w(r, self.h)
                     out[m] += wk * self.p[i]
                     wsum[m] += wk
 

@@ -101,10 +101,11 @@ class Shifter:
         r = rab.norm()
         if j != i and r < SUPPORT * f.h:
             gw = grad_w(rab, f.h)
-            acc.dr += f.vol[j] * w(r, f.h) * rab  # eq. [23]
-            acc.div_r += -f.vol[j] * rab.dot(gw)
-            acc.M += f.vol[j] * gw.outer_product(-rab)
-            acc.gc += f.vol[j] * gw
+            Vj = f.volume(j)
+            acc.dr += Vj * w(r, f.h) * rab  # eq. [23]
+            acc.div_r += -Vj * rab.dot(gw)
+            acc.M += Vj * gw.outer_product(-rab)
+            acc.gc += Vj * gw
             acc.nnb += 1
 
     @ti.kernel
@@ -148,8 +149,8 @@ class Shifter:
             vj = f.v[j]
             if f.kind[j] != Kind.FLUID:
                 vj = f.vb[j]  # prescribed boundary velocity (walls; solid particles: their own)
-            acc.gv += f.vol[j] * (vj - f.v[i]).outer_product(gc)
-            acc.gp += f.vol[j] * (f.p[j] - f.p[i]) * gc
+            acc.gv += f.volume(j) * (vj - f.v[i]).outer_product(gc)
+            acc.gp += f.volume(j) * (f.p[j] - f.p[i]) * gc
             if self.cls[j] == ShiftClass.FREE_SURFACE and r < f.h and r < acc.near:
                 acc.near = r
                 acc.n = self.normal[j]
