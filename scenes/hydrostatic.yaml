@@ -22,11 +22,11 @@ fluid_solver:
   pressure_gradient: corrected_difference
   wall_pressure: adami_strict
   density_invariance: 0.01         # Asai et al. 2012: stops the projection's slow compression (-1.4 %/s of height)
-# no shifting: with the consistent pair above the still tank needs none (2 s: max speed 0.41 % of
-# sqrt(g H)); with shifting paper the contact lines go at ~1.6 s (the Shifter counts the dry walls
-# the fluid counts as air; making them agree holds 5 s but shifts water into a dry corner's wall row,
-# docs/fluid.md)
-shifting: {scheme: none}
+# the paper's shifting, with the Shifter leaving the dry walls out as the fluid solve does
+# (dry_walls: air; with the default `wall` the contact lines go at ~1.6 s) and the shift kept
+# 0.8 dx off the walls (wall_guard): still and flat for 5 s (`--end-time 5`: max speed 0.88 % of
+# sqrt(g H), docs/shifting.md); shifting none holds it too (2 s: 0.41 %)
+shifting: {scheme: paper, dry_walls: air, wall_guard: 0.8}
 probes:
   p_bottom: {kind: pressure, at: [0.25, 0.005]}
   u_max: {kind: fluid_max_speed}

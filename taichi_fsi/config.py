@@ -328,6 +328,19 @@ class ShiftingConfig:
     eps: float = opt(0.15, "shifting coefficient eps in Dr = eps dr (0.1 .. 0.2)", "", positive)
     max_shift: float = opt(0.2, "cap on |Dr| in units of h", "", positive)
     fickian_D: float = opt(0.5, "fickian: diffusion coefficient D in units of h^2, eq. dr = -D grad C", "", positive)
+    dry_walls: str = opt("wall", "boundary particles the fluid solve marks dry (at or above the water line): wall = counted "
+                         "like any boundary particle in the shift's div r, normals, dr and gradients (the default, as "
+                         "METHOD.md 3 reads: all neighbours; a contact-line particle the pressure solve holds at P = 0 "
+                         "can then be near surface here and get a shift along its normal: the still tank's contact "
+                         "lines go at ~1.6 s); air = left out, as the fluid solve leaves them out, so both agree on "
+                         "which particles are free surface (the still tank with shifting paper then holds 5 s, but the "
+                         "elastic gate blew up at 0.22 s: docs/shifting.md); pair it with wall_guard", "",
+                         choices=("wall", "air"))
+    wall_guard: float = opt(0.0, "a shift may bring a fluid particle no closer than this (in dx) to any boundary "
+                            "particle: the part of the shift beyond it is removed, neighbour by neighbour (0: off, the "
+                            "default). With dry_walls: air nothing else keeps a shift out of a dry corner (water pressed "
+                            "into a corner at 5 g is shifted into the wall row and thrown out); 0.8 there: just above the "
+                            "fluid's contact_distance, below the resting gap of 1 dx", "dx", nonnegative)
 
 
 @dataclass(frozen=True)
@@ -375,12 +388,19 @@ class Probe:
                     "speed of the last step: <name>)", choices=PROBE_KINDS)
     body: Optional[str] = opt(None, "solid_point: the solid block; fluid_front: the fluid block (default all fluid)")
     at: Optional[Vec2] = opt(None, "solid_point: reference position (nearest particle is used); pressure: sample point", "m")
+    method: str = opt("shepard", "pressure: shepard (kernel sum over fluid and in-solve boundary particles, Shepard-"
+                      "normalised) or wall_extrapolated (fluid particles only, each value carried hydrostatically to "
+                      "the point, P_f + rho g . (x - x_f), as Adami et al. 2012 set wall pressures: for a sensor on a "
+                      "wall face, where the boundary particles hold solver values, not the fluid's pressure)",
+                      choices=("shepard", "wall_extrapolated"))
 
     def validate(self, path):
         if self.kind in ("solid_point", "pressure") and self.at is None:
             raise SceneError(f"{path}.at: required for a {self.kind} probe")
         if self.kind == "solid_point" and self.body is None:
             raise SceneError(f"{path}.body: required for a solid_point probe")
+        if self.method != "shepard" and self.kind != "pressure":
+            raise SceneError(f"{path}.method: {self.method!r} applies to pressure probes only, not {self.kind}")
 
 
 RENDER_FIELDS = ("auto", "pressure", "velocity", "particle_class", "sigma_xx", "sigma_yy", "von_mises",

@@ -89,6 +89,9 @@ class Kind(IntEnum):
     SOLID = 2  # coupling (later): solid particles as a moving boundary
 
 
+PROBE_METHODS = ("shepard", "wall_extrapolated")  # pressure probe methods, pressure_at's codes 0, 1
+
+
 class PClass(IntEnum):
     """Role of a particle in the pressure solve (snapshot ``cls``)."""
     INTERIOR = 0  # fluid, full unknown
@@ -716,17 +719,24 @@ class FluidSolver:
         return m
 
     @ti.kernel
-    def _interp(self, pts: ti.template(), out: ti.template(), wsum: ti.template(), k: ti.i32):
+    def _interp(self, pts: ti.template(), mode: ti.template(), out: ti.template(), wsum: ti.template(), k: ti.i32):
+        # mode 0 (shepard): fluid and in-solve boundary particles, their own pressure;
+        # mode 1 (wall_extrapolated): fluid particles only, each carried hydrostatically to the point
         for m in range(k):
             out[m] = 0.0
             wsum[m] = 0.0
         for m, i in ti.ndrange(k, self.n):
             c = self.cls[i]
-            if self.kind[i] == Kind.FLUID or c == PClass.BOUNDARY:
-                r = (pts[m] - self.x[i]).norm()
+            fluid = self.kind[i] == Kind.FLUID
+            if fluid or (mode[m] == 0 and c == PClass.BOUNDARY):
+                d = pts[m] - self.x[i]
+                r = d.norm()
                 if r < SUPPORT * self.h:
                     wk = self.volume(i) * w(r, self.h)
-                    out[m] += wk * self.p[i]
+                    pv = self.p[i]
+                    if mode[m] == 1:
+                        pv += self.rho * self.g.dot(d)  # Adami et al. 2012's wall formula, at the sensor
+                    out[m] += wk * pv
                     wsum[m] += wk
 
     # ---- the step -------------------------------------------------------------------------------
@@ -860,17 +870,29 @@ class FluidSolver:
         b = -1 if block is None else self.block_names.index(block)
         return float(self._front(b))
 
-    def pressure_at(self, points) -> np.ndarray:
+    def pressure_at(self, points, methods=None) -> np.ndarray:
+        """Pressure at points. Per point ``methods`` (default all ``shepard``):
+        ``shepard``: sum_b V W_b P_b / max(sum_b V W_b, 0.5) over fluid and in-solve boundary particles
+        (a point outside the water reads ~0 instead of a far particle's value);
+        ``wall_extrapolated``: fluid particles only, each value carried to the point hydrostatically,
+        sum_f V W_f (P_f + rho g . (x - x_f)) / max(sum_f V W_f, 0.1) (a sensor on a wall face: the fluid's
+        own pressure there, not the boundary particles' solver values; about half a support is
+        fluid at a face, a quarter in a corner)."""
         pts = np.asarray(points, float).reshape(-1, 2)
         k = len(pts)
         if k == 0:
             return np.zeros(0)
+        codes = np.zeros(k, np.int32) if methods is None else np.array(
+            [PROBE_METHODS.index(m) for m in methods], np.int32)
         if k not in self._probe_cache:
-            self._probe_cache[k] = (ti.Vector.field(2, float, k), ti.field(float, k), ti.field(float, k))
-        fp, fo, fw = self._probe_cache[k]
+            self._probe_cache[k] = (ti.Vector.field(2, float, k), ti.field(ti.i32, k), ti.field(float, k),
+                                    ti.field(float, k))
+        fp, fm, fo, fw = self._probe_cache[k]
         fp.from_numpy(pts)
-        self._interp(fp, fo, fw, k)
-        return fo.to_numpy() / np.maximum(fw.to_numpy(), 0.5)
+        fm.from_numpy(codes)
+        self._interp(fp, fm, fo, fw, k)
+        floor = np.where(codes == 1, 0.1, 0.5)
+        return fo.to_numpy() / np.maximum(fw.to_numpy(), floor)
 
     def _ordered(self):
         oid = self.oid.to_numpy()[:self.n]

@@ -4,7 +4,10 @@ Kinds (config.PROBE_KINDS):
 - ``solid_point``: the solid particle nearest ``at`` in the reference configuration; columns
   ``<name>_ux``, ``<name>_uy`` (displacement from the reference position).
 - ``fluid_front``: largest x of the fluid (of ``body`` if given); column ``<name>``.
-- ``pressure``: kernel-interpolated fluid pressure at ``at`` (Shepard-normalised); column ``<name>``.
+- ``pressure``: kernel-interpolated fluid pressure at ``at``; column ``<name>``. ``method: shepard``
+  (Shepard-normalised over fluid and in-solve boundary particles) or ``wall_extrapolated`` (fluid
+  particles only, carried hydrostatically to the point: a sensor on a wall face), see
+  ``FluidSolver.pressure_at``.
 - ``fluid_max_speed``: the largest fluid particle speed of the last step; column ``<name>``.
 
 Probes read from the solvers' query methods only; they never reach into kernels.
@@ -30,7 +33,7 @@ class ProbeSet:
                 self._front.append((name, p.body))
                 self.columns.append(name)
             elif p.kind == "pressure":
-                self._pressure.append((name, p.at))
+                self._pressure.append((name, p.at, p.method))
                 self.columns.append(name)
         for name, p in cfg.probes.items():  # after the pressure columns (sample() appends in this order)
             if p.kind == "fluid_max_speed":
@@ -40,7 +43,8 @@ class ProbeSet:
         self._every = every
         self._next_t = 0.0
         self._solid_idx = np.array([i for _, i in self._solid], dtype=np.int64)
-        self._points = np.array([a for _, a in self._pressure], float).reshape(-1, 2)
+        self._points = np.array([a for _, a, _ in self._pressure], float).reshape(-1, 2)
+        self._methods = [m for _, _, m in self._pressure]
 
     def sample(self, t, force=False):
         if self._every is not None and not force and t + 1e-12 < self._next_t:
@@ -54,7 +58,7 @@ class ProbeSet:
         for _, block in self._front:
             row.append(self.sim.fluid.front(block))
         if len(self._points):
-            row += list(self.sim.fluid.pressure_at(self._points))
+            row += list(self.sim.fluid.pressure_at(self._points, self._methods))
         row += [self.sim.fluid.u_max for _ in self._speed]
         self.rows.append(row)
 

@@ -26,12 +26,18 @@ evaluates distances at r^{n+1}, which differ from r* by dt |u^{n+1} - u^n| / 2 (
 h at CFL <= 0.5), so only pairs at the very edge of the support (W ~ 0) can be missed. This avoids a
 second binning per step; the choice is documented here as METHOD.md asks.
 
-Walls: every boundary particle counts in div r, L, the normal and the Taylor gradients, also the
-ones the fluid solver marks *dry* (above the water line, air for the fluid's own div r and L). So at
-a wall's contact line a particle the pressure solve holds at P = 0 can be near surface or interior
-here. Making the two agree (dry walls as air here too) was tried and measured: the still tank at
-dx = 0.02 went unstable at 2.2 s instead of 3.0 s (docs/shifting.md), so it is not done; the test
-``test_shifter_classes_agree_with_the_fluid_solve_at_the_contact_lines_of_a_tank`` is an xfail.
+Walls (``shifting.dry_walls``): with ``wall`` (the default) every boundary particle counts in div r, L, the
+normal, dr and the Taylor gradients, also the ones the fluid solver marks *dry* (above the water
+line, air for the fluid's own div r and L); a contact-line particle the pressure solve holds at
+P = 0 can then be near surface or interior here and get a shift along its normal. With ``air`` the
+Shifter leaves the dry ones out of every sum, exactly as the fluid does, so both agree on the free
+surface. Nothing then pushes a shift away from a dry wall, so ``shifting.wall_guard`` removes the
+part of a shift that would bring a particle closer than ``wall_guard * dx`` to any boundary
+particle (a third neighbour loop, only when on). Measured (docs/shifting.md, session 4): the still
+tank with shifting paper holds 5 s with ``air`` + guard 0.8 (``wall``: the contact lines go at
+~1.6 s); ``air`` without the guard throws a particle out of a 5 g dry corner. ``air`` is not the
+default: with it the elastic gate blew up at 0.22 s (a jet up the column's wall after the tip's
+flip-flop at 0.12 s), so only the still tank scene sets it.
 
 Classes are stored in ``cls`` (the :class:`ShiftClass` values) for the renderer's particle-class
 colouring and the detached-particle count.
@@ -74,6 +80,8 @@ class Shifter:
         self.D = float(sc.fickian_D) * fluid.h ** 2
         self.chi = float(cfg.fluid_solver.free_surface.threshold)
         self.correct = bool(cfg.fluid_solver.kernel_correction)
+        self.dry_air = sc.dry_walls == "air"
+        self.guard = float(sc.wall_guard) * fluid.dx
         self._allocated = False
 
     def _allocate(self):
@@ -93,13 +101,21 @@ class Shifter:
         self.p_new = ti.field(float, n)
         self.stat = ti.field(float, 2)  # 0: max |dr'|, 1: splashed count
 
+    @ti.func
+    def _seen(self, j):
+        """Whether neighbour j takes part in the shift's sums (dry_walls: air leaves dry ones out)."""
+        ok = True
+        if ti.static(self.dry_air):
+            ok = self.f.kind[j] == Kind.FLUID or self.f.wet[j] != 0
+        return ok
+
     # ---- pass A ---------------------------------------------------------------------------------
     @ti.func
     def _pair_a(self, i, j, acc: ti.template()):
         f = self.f
         rab = f.x[i] - f.x[j]
         r = rab.norm()
-        if j != i and r < SUPPORT * f.h:
+        if j != i and r < SUPPORT * f.h and self._seen(j):
             gw = grad_w(rab, f.h)
             Vj = f.volume(j)
             acc.dr += Vj * w(r, f.h) * rab  # eq. [23]
@@ -144,7 +160,7 @@ class Shifter:
         f = self.f
         rab = f.x[i] - f.x[j]
         r = rab.norm()
-        if j != i and r < SUPPORT * f.h:
+        if j != i and r < SUPPORT * f.h and self._seen(j):
             gc = self.L[i] @ grad_w(rab, f.h)
             vj = f.v[j]
             if f.kind[j] != Kind.FLUID:
@@ -154,6 +170,20 @@ class Shifter:
             if self.cls[j] == ShiftClass.FREE_SURFACE and r < f.h and r < acc.near:
                 acc.near = r
                 acc.n = self.normal[j]
+
+    @ti.func
+    def _pair_guard(self, i, j, d: ti.template()):
+        # a shift may close the gap to boundary particle j down to `guard`, no further
+        f = self.f
+        if f.kind[j] != Kind.FLUID:
+            rab = f.x[j] - f.x[i]
+            r = rab.norm()
+            if r < self.guard + self.cap and r > 0.0:
+                n = rab / r  # towards j
+                allowed = ti.max(r - self.guard, 0.0)
+                dn = d.dot(n)
+                if dn > allowed:
+                    d -= (dn - allowed) * n
 
     @ti.kernel
     def _pass_b(self):
@@ -181,6 +211,8 @@ class Shifter:
                     self.stat[1] += 1.0
                 elif c != ShiftClass.INTERIOR:
                     d = d - nrm * nrm.dot(d)  # tangential only, eqs. [26, 30-32]
+                if ti.static(self.guard > 0.0):
+                    f.grid.for_each_neighbor(i, f.xs[i], self._pair_guard, d)
                 self.dr[i] = d
                 self.v_new[i] = f.v[i] + acc.gv @ d  # eq. [22]
                 self.p_new[i] = f.p[i] + acc.gp.dot(d)  # eq. [33]

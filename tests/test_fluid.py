@@ -174,12 +174,15 @@ def test_coarse_hydrostatic_tank_keeps_bottom_pressure_and_has_no_solid(scene_pa
     assert m["particles_lost"] == 0
 
 
-def test_water_pressed_into_a_dry_corner_stays_inside_the_walls():
+@pytest.mark.parametrize("shift", [{}, {"dry_walls": "air", "wall_guard": 0.8}], ids=["default", "dry_walls_air"])
+def test_water_pressed_into_a_dry_corner_stays_inside_the_walls(shift):
     """A small block of water in the bottom-right corner of a tank, gravity pointing into the corner
     at 5 g: no particle may get within a quarter dx of the first wall row (it sits 0.5 dx behind the
     wall face; resting particles stay 1 dx from it). With the guard against the nearest wall
     particle only (before the dry-corner fix) a particle was inside the wall row at t = 0.2 s
-    (x = 0.3048 against the row at 0.305); now the worst seen is 0.30003."""
+    (x = 0.3048 against the row at 0.305); now the worst seen is 0.30003. With the Shifter's
+    dry_walls: air (the still tank's choice) the wall guard is what keeps the shift out of the corner:
+    without it a particle left the domain; with 0.8 the worst seen is 0.29951."""
     from taichi_fsi.simulation import Simulation
     from taichi_fsi.fluid import Kind
     dx = 0.01
@@ -188,7 +191,7 @@ def test_water_pressed_into_a_dry_corner_stays_inside_the_walls():
            "gravity": [35.0, -35.0],
            "fluids": {"w": {"shape": {"box": {"min": [0.2, 0.0], "max": [0.3, 0.1]}}}},
            "walls": {"t": {"shape": {"box_outline": {"min": [0.0, 0.0], "max": [0.3, 0.3]}}, "open_top": True}},
-           "shifting": {"scheme": "paper"}, "output": {"every": 0.1}}
+           "shifting": {"scheme": "paper", **shift}, "output": {"every": 0.1}}
     sim = Simulation(build_scene(raw), raw, render=False)
     while sim.t < 0.3 - 1e-9:
         sim.step()
@@ -215,3 +218,16 @@ def test_clipping_negative_pressure_leaves_tension_free_still_water_unchanged(sc
             assert sim.fluid.p.to_numpy()[:sim.fluid.n].min() >= 0.0
     assert len(runs["keep"]) == len(runs["clip"]) > 5
     assert np.allclose(runs["clip"], runs["keep"], rtol=1e-6, atol=1e-6 * 1000 * 9.81 * 0.3)
+
+
+def test_a_wall_extrapolated_pressure_probe_is_exact_for_hydrostatic_water(scene_path):
+    """probe method wall_extrapolated carries each fluid particle's pressure to the sensor with
+    rho g: for the tank's initial hydrostatic field it must read rho g (H - y) to rounding at a wall
+    face, in a corner and inside the water, whatever the kernel weights (a wrong sign or a missing
+    carry is off by ~rho g h: the fluid particles around a face sensor all lie on one side of it)."""
+    from taichi_fsi.simulation import Simulation
+    sim = Simulation.from_scene(scene_path("hydrostatic"), render=False, overrides={"resolution.dx": 0.02})
+    pts = np.array([[0.25, 0.0], [0.0, 0.0], [0.5, 0.15], [0.2, 0.1]])
+    exact = 1000.0 * 9.81 * (0.3 - pts[:, 1])
+    p = sim.fluid.pressure_at(pts, ["wall_extrapolated"] * len(pts))
+    np.testing.assert_allclose(p, exact, rtol=1e-9)

@@ -150,18 +150,22 @@ def test_a_lattice_block_has_a_sharp_surface_and_a_ragged_one_does_not():
     assert sm.surface_sharpness(div_r, 1.4, 0.2)["surface_band_ratio"] > 0
 
 
-@pytest.mark.xfail(strict=True, reason="known: the Shifter counts dry walls in div r; counting them as air "
-                   "(as the fluid does) made the still tank unstable sooner (docs/shifting.md)")
-def test_shifter_classes_agree_with_the_fluid_solve_at_the_contact_lines_of_a_tank():
-    """Dry wall particles (above the water line) are air for the fluid's div r; the Shifter must see
-    the same div r, so the contact-line particle the pressure solve holds at P = 0 is free surface
-    here too (with all walls counted it came out near-surface and got a full, normal shift)."""
+@pytest.mark.parametrize("dry_walls", [
+    "air",
+    pytest.param("wall", marks=pytest.mark.xfail(strict=True, reason="by design: dry_walls: wall counts the dry "
+                                                 "walls the fluid solve counts as air")),
+])
+def test_shifter_classes_agree_with_the_fluid_solve_at_the_contact_lines_of_a_tank(dry_walls):
+    """Dry wall particles (above the water line) are air for the fluid's div r; with
+    shifting.dry_walls: air the Shifter must see the same div r, so the contact-line particle the
+    pressure solve holds at P = 0 is free surface here too (with all walls counted it comes out
+    near-surface and gets a full, normal shift)."""
     from taichi_fsi.fluid import PClass
     raw = {"name": "t", "domain": {"min": [-0.1, -0.1], "max": [0.3, 0.3]}, "resolution": {"dx": DX},
            "time": {"end": 1.0},
            "fluids": {"w": {"shape": {"box": {"min": [0, 0], "max": [0.12, 0.08]}}}},
            "walls": {"tank": {"shape": {"box_outline": {"min": [0, 0], "max": [0.12, 0.16]}}, "open_top": True}},
-           "shifting": {"scheme": "paper"}}
+           "shifting": {"scheme": "paper", "dry_walls": dry_walls}}
     cfg = build_scene(raw)
     f = FluidSolver(cfg, fluid_layout(cfg), wall_layout(cfg))
     f._geometry(0.0)  # the fluid's div r and classes on the wet / dry verdict the Shifter reads
@@ -177,3 +181,54 @@ def test_shifter_classes_agree_with_the_fluid_solve_at_the_contact_lines_of_a_ta
     assert corner.sum() == 2 and np.all(surf[corner])
     assert np.all(cls[surf] == ShiftClass.FREE_SURFACE)
     assert np.all(cls[~surf] != ShiftClass.FREE_SURFACE)
+
+
+@pytest.mark.parametrize("guard", [0.0, 1.0])
+def test_the_wall_guard_keeps_a_shift_from_closing_the_gap_to_a_wall(guard):
+    """A water block in a tank with its second column squeezed 0.4 dx towards the left wall: the
+    first column, 1 dx from the wall row, is pushed towards the wall by the shift. With
+    shifting.wall_guard = 1 (dx) no shifted particle may end closer than 1 dx to a wall particle;
+    without the guard the first column does move closer (so the check can fail)."""
+    raw = {"name": "t", "domain": {"min": [-0.1, -0.1], "max": [0.3, 0.3]}, "resolution": {"dx": DX},
+           "time": {"end": 1.0}, "gravity": [0.0, 0.0],
+           "fluids": {"w": {"shape": {"box": {"min": [0, 0], "max": [0.1, 0.1]}}, "initial_pressure": "zero"}},
+           "walls": {"tank": {"shape": {"box_outline": {"min": [0, 0], "max": [0.1, 0.2]}}, "open_top": True}},
+           "shifting": {"scheme": "paper", "wall_guard": guard}}
+    cfg = build_scene(raw)
+    fl = fluid_layout(cfg)
+    col1 = np.abs(fl.x[:, 0] - 1.5 * DX) < 1e-9
+    fl.x[col1, 0] -= 0.4 * DX
+    f = FluidSolver(cfg, fl, wall_layout(cfg))
+    f.shift.classify()
+    inv = f._ordered()
+    kind = f.kind.to_numpy()[:f.n][inv]
+    x = f.x.to_numpy()[:f.n][inv]
+    moved = x[kind == 0] + f.shift.dr.to_numpy()[:f.n][inv][kind == 0]
+    xw = x[kind != 0]
+    gap = np.min(np.linalg.norm(moved[:, None, :] - xw[None, :, :], axis=-1), axis=1)
+    col0 = np.abs(x[kind == 0][:, 0] - 0.5 * DX) < 1e-9
+    mid = col0 & (x[kind == 0][:, 1] > 2 * DX) & (x[kind == 0][:, 1] < 8 * DX)
+    if guard > 0:
+        assert gap.min() >= guard * DX * (1 - 1e-9)
+    else:
+        assert gap[mid].max() < DX * (1 - 1e-3)
+
+
+@pytest.mark.parametrize("dx, end, bound", [
+    (0.02, 2.0, 0.02),
+    pytest.param(0.01, 5.0, 0.01, marks=pytest.mark.slow),  # the issue's 5 s at the scene's resolution (~7 min)
+])
+def test_still_tank_with_the_papers_shifting_stays_still_and_flat(scene_path, dx, end, bound):
+    """The still tank (its scene: shifting paper, dry walls as air, wall guard) stays still and flat:
+    the largest speed over the run under `bound` sqrt(g H) (measured: dx = 2 cm, 2 s: 1.3 %; the
+    scene's dx = 1 cm, 5 s: 0.88 %), the surface row within 0.1 dx, no particle lost."""
+    from taichi_fsi.simulation import Simulation
+    sim = Simulation.from_scene(scene_path("hydrostatic"), render=False, overrides={
+        "time.end": end, "resolution.dx": dx})
+    assert sim.cfg.shifting.scheme == "paper"
+    summary = sim.run()
+    assert summary["status"] == "ok", summary["message"]
+    m = summary["metrics"]
+    assert m["max_speed_run_over_sqrt_gH"] < bound, m
+    assert m["surface_span_dx"] < 0.1, m
+    assert m["particles_lost"] == 0
