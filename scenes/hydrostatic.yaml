@@ -23,10 +23,11 @@ fluid_solver:
   wall_pressure: adami_strict
   density_invariance: 0.01         # Asai et al. 2012: stops the projection's slow compression (-1.4 %/s of height)
 # the paper's shifting, with the Shifter leaving the dry walls out as the fluid solve does
-# (dry_walls: air; with the default `wall` the contact lines go at ~1.6 s) and the shift kept
-# 0.8 dx off the walls (wall_guard): still and flat for 5 s (`--end-time 5`: max speed 0.88 % of
-# sqrt(g H), docs/shifting.md); shifting none holds it too (2 s: 0.41 %)
-shifting: {scheme: paper, dry_walls: air, wall_guard: 0.8}
+# (dry_walls: air; with the default `wall` the contact lines go at ~1.6 s) and no shift bringing a
+# particle closer than 1.1 dx to a wall particle (wall_guard; 0.8 was as still but noisier):
+# still and flat for 5 s (`--end-time 5`: max speed 0.78 % of sqrt(g H), docs/shifting.md);
+# shifting none holds it too (2 s: 0.41 %)
+shifting: {scheme: paper, dry_walls: air, wall_guard: 1.1}
 probes:
   p_bottom: {kind: pressure, at: [0.25, 0.005]}
   u_max: {kind: fluid_max_speed}

@@ -339,8 +339,9 @@ class ShiftingConfig:
     wall_guard: float = opt(0.0, "a shift may bring a fluid particle no closer than this (in dx) to any boundary "
                             "particle: the part of the shift beyond it is removed, neighbour by neighbour (0: off, the "
                             "default). With dry_walls: air nothing else keeps a shift out of a dry corner (water pressed "
-                            "into a corner at 5 g is shifted into the wall row and thrown out); 0.8 there: just above the "
-                            "fluid's contact_distance, below the resting gap of 1 dx", "dx", nonnegative)
+                            "into a corner at 5 g is shifted into the wall row and thrown out); the still tank scene uses 1.1 "
+                            "(just over the resting gap of 1 dx: 0.8 holds too, with more pressure noise, docs/shifting.md)",
+                            "dx", nonnegative)
 
 
 @dataclass(frozen=True)

@@ -34,7 +34,7 @@ Shifter leaves the dry ones out of every sum, exactly as the fluid does, so both
 surface. Nothing then pushes a shift away from a dry wall, so ``shifting.wall_guard`` removes the
 part of a shift that would bring a particle closer than ``wall_guard * dx`` to any boundary
 particle (a third neighbour loop, only when on). Measured (docs/shifting.md, session 4): the still
-tank with shifting paper holds 5 s with ``air`` + guard 0.8 (``wall``: the contact lines go at
+tank with shifting paper holds 5 s with ``air`` + guard 1.1 or 0.8 (``wall``: the contact lines go at
 ~1.6 s); ``air`` without the guard throws a particle out of a 5 g dry corner. ``air`` is not the
 default: with it the elastic gate blew up at 0.22 s (a jet up the column's wall after the tip's
 flip-flop at 0.12 s), so only the still tank scene sets it.

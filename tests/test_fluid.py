@@ -174,7 +174,7 @@ def test_coarse_hydrostatic_tank_keeps_bottom_pressure_and_has_no_solid(scene_pa
     assert m["particles_lost"] == 0
 
 
-@pytest.mark.parametrize("shift", [{}, {"dry_walls": "air", "wall_guard": 0.8}], ids=["default", "dry_walls_air"])
+@pytest.mark.parametrize("shift", [{}, {"dry_walls": "air", "wall_guard": 1.1}], ids=["default", "dry_walls_air"])
 def test_water_pressed_into_a_dry_corner_stays_inside_the_walls(shift):
     """A small block of water in the bottom-right corner of a tank, gravity pointing into the corner
     at 5 g: no particle may get within a quarter dx of the first wall row (it sits 0.5 dx behind the
@@ -182,7 +182,8 @@ def test_water_pressed_into_a_dry_corner_stays_inside_the_walls(shift):
     particle only (before the dry-corner fix) a particle was inside the wall row at t = 0.2 s
     (x = 0.3048 against the row at 0.305); now the worst seen is 0.30003. With the Shifter's
     dry_walls: air (the still tank's choice) the wall guard is what keeps the shift out of the corner:
-    without it a particle left the domain; with 0.8 the worst seen is 0.29951."""
+    without it a particle left the domain; with 1.1 (the tank's) the worst seen is 0.29948, with 0.8
+    0.29951 (1.0 threw a splash out of the top: this corner at 5 g is a hard case)."""
     from taichi_fsi.simulation import Simulation
     from taichi_fsi.fluid import Kind
     dx = 0.01
