@@ -16,15 +16,16 @@ from pathlib import Path
 
 import numpy as np
 
+from taichi_fsi.benchmarks._surface_metrics import surface_sharpness
+
 
 def band_series(run, chi, band):
+    """(t, band ratio, n_free_surface, n_surface_band) per state, by the ablation's own metric."""
     rows = []
     for f in sorted(glob.glob(f"{run}/states/*.npz")):
         d = np.load(f)
-        dv = d["fluid/div_r"]
-        nfs = int(np.sum(dv < chi))
-        nb = int(np.sum((dv >= chi) & (dv < chi + band)))
-        rows.append((float(d["t"]), nb / nfs if nfs else np.nan, nfs, nb))
+        m = surface_sharpness(d["fluid/div_r"], chi, band)
+        rows.append((float(d["t"]), m.get("surface_band_ratio", np.nan), m["n_free_surface"], m["n_surface_band"]))
     return np.array(rows)
 
 

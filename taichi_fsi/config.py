@@ -380,6 +380,7 @@ class CouplingConfig:
 
 
 PROBE_KINDS = ("solid_point", "fluid_front", "pressure", "fluid_max_speed")
+PRESSURE_PROBE_METHODS = ("shepard", "wall_extrapolated")  # FluidSolver.pressure_at codes 0, 1
 
 
 @dataclass(frozen=True)
@@ -393,7 +394,7 @@ class Probe:
                       "normalised) or wall_extrapolated (fluid particles only, each value carried hydrostatically to "
                       "the point, P_f + rho g . (x - x_f), as Adami et al. 2012 set wall pressures: for a sensor on a "
                       "wall face, where the boundary particles hold solver values, not the fluid's pressure)",
-                      choices=("shepard", "wall_extrapolated"))
+                      choices=PRESSURE_PROBE_METHODS)
 
     def validate(self, path):
         if self.kind in ("solid_point", "pressure") and self.at is None:

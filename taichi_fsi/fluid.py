@@ -78,6 +78,7 @@ from enum import IntEnum
 import numpy as np
 import taichi as ti
 
+from .config import PRESSURE_PROBE_METHODS
 from .neighbors import CellGrid, DomainError
 from .sph_kernel import SUPPORT, dw_dr_np, grad_w, w, w_np
 
@@ -87,9 +88,6 @@ class Kind(IntEnum):
     FLUID = 0
     WALL = 1
     SOLID = 2  # coupling (later): solid particles as a moving boundary
-
-
-PROBE_METHODS = ("shepard", "wall_extrapolated")  # pressure probe methods, pressure_at's codes 0, 1
 
 
 class PClass(IntEnum):
@@ -883,7 +881,7 @@ class FluidSolver:
         if k == 0:
             return np.zeros(0)
         codes = np.zeros(k, np.int32) if methods is None else np.array(
-            [PROBE_METHODS.index(m) for m in methods], np.int32)
+            [PRESSURE_PROBE_METHODS.index(m) for m in methods], np.int32)
         if k not in self._probe_cache:
             self._probe_cache[k] = (ti.Vector.field(2, float, k), ti.field(ti.i32, k), ti.field(float, k),
                                     ti.field(float, k))

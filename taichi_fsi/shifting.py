@@ -33,7 +33,7 @@ P = 0 can then be near surface or interior here and get a shift along its normal
 Shifter leaves the dry ones out of every sum, exactly as the fluid does, so both agree on the free
 surface. Nothing then pushes a shift away from a dry wall, so ``shifting.wall_guard`` removes the
 part of a shift that would bring a particle closer than ``wall_guard * dx`` to any boundary
-particle (a third neighbour loop, only when on). Measured (docs/shifting.md, session 4): the still
+particle (a third neighbour loop, only when on and only for particles within guard + cap of one). Measured (docs/shifting.md, session 4): the still
 tank with shifting paper holds 5 s with ``air`` + guard 1.1 or 0.8 (``wall``: the contact lines go at
 ~1.6 s); ``air`` without the guard throws a particle out of a 5 g dry corner. ``air`` is not the
 default: with it the elastic gate blew up at 0.22 s (a jet up the column's wall after the tip's
@@ -60,7 +60,7 @@ class ShiftClass(IntEnum):
 PassA = ti.types.struct(dr=ti.types.vector(2, float), div_r=float, M=ti.types.matrix(2, 2, float),
                         gc=ti.types.vector(2, float), nnb=ti.i32)
 PassB = ti.types.struct(near=float, n=ti.types.vector(2, float), gv=ti.types.matrix(2, 2, float),
-                        gp=ti.types.vector(2, float))
+                        gp=ti.types.vector(2, float), rb=float)
 
 
 def make(cfg, fluid):
@@ -170,6 +170,9 @@ class Shifter:
             if self.cls[j] == ShiftClass.FREE_SURFACE and r < f.h and r < acc.near:
                 acc.near = r
                 acc.n = self.normal[j]
+        if ti.static(self.guard > 0.0):
+            if f.kind[j] != Kind.FLUID and r < acc.rb:  # nearest boundary particle, dry ones too
+                acc.rb = r
 
     @ti.func
     def _pair_guard(self, i, j, d: ti.template()):
@@ -193,7 +196,7 @@ class Shifter:
         for i in range(f.n):
             if f.kind[i] == Kind.FLUID:
                 acc = PassB(near=1e30, n=ti.Vector.zero(float, 2), gv=ti.Matrix.zero(float, 2, 2),
-                            gp=ti.Vector.zero(float, 2))
+                            gp=ti.Vector.zero(float, 2), rb=1e30)
                 f.grid.for_each_neighbor(i, f.xs[i], self._pair_b, acc)
                 c = self.cls[i]
                 d = self.dr[i]
@@ -212,7 +215,8 @@ class Shifter:
                 elif c != ShiftClass.INTERIOR:
                     d = d - nrm * nrm.dot(d)  # tangential only, eqs. [26, 30-32]
                 if ti.static(self.guard > 0.0):
-                    f.grid.for_each_neighbor(i, f.xs[i], self._pair_guard, d)
+                    if acc.rb < self.guard + self.cap:  # only particles a shift could bring that close
+                        f.grid.for_each_neighbor(i, f.xs[i], self._pair_guard, d)
                 self.dr[i] = d
                 self.v_new[i] = f.v[i] + acc.gv @ d  # eq. [22]
                 self.p_new[i] = f.p[i] + acc.gp.dot(d)  # eq. [33]

@@ -221,7 +221,7 @@ def test_the_wall_guard_keeps_a_shift_from_closing_the_gap_to_a_wall(guard):
 def test_still_tank_with_the_papers_shifting_stays_still_and_flat(scene_path, dx, end, bound):
     """The still tank (its scene: shifting paper, dry walls as air, wall guard) stays still and flat:
     the largest speed over the run under `bound` sqrt(g H) (measured: dx = 2 cm, 2 s: 1.3 %; the
-    scene's dx = 1 cm, 5 s: 0.88 %), the surface row within 0.1 dx, no particle lost."""
+    scene's dx = 1 cm, 5 s: 0.78 %), the surface row within 0.1 dx, no particle lost."""
     from taichi_fsi.simulation import Simulation
     sim = Simulation.from_scene(scene_path("hydrostatic"), render=False, overrides={
         "time.end": end, "resolution.dx": dx})
