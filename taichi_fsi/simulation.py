@@ -170,9 +170,10 @@ class Simulation:
         remaining = cfg.time.end - self.t
         if self.fluid is not None:
             dt = cfg.time.dt if cfg.time.dt is not None else self.fluid.max_dt()
-            if 1e-12 < remaining < 2.0 * dt:
-                # land on time.end in equal steps of at least dt/2: a sliver of a last step makes the
-                # PPE source (rho/dt) div u* blow up and spikes the final pressure sample
+            if remaining > 1e-12:
+                # land on time.end in equal steps: dt = remaining / ceil(remaining / dt_max), so the
+                # step never jumps near the end (a short last step spikes the pressure: the projection
+                # carries last step's residual divergence, scaled by rho / dt)
                 dt = remaining / math.ceil(remaining / dt - 1e-9)
             nsub = solid_substeps(cfg, dt, self.solid.stable_dt()) if self.solid is not None else 0
             t0 = time.perf_counter()
