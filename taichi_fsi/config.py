@@ -266,6 +266,13 @@ class PCGConfig:
 class FreeSurfaceConfig:
     threshold: float = opt(1.4, "div r below which a particle is free surface (P = 0), eq. [21]", "", positive)
     blend_width: float = opt(0.2, "width of the smooth blend above the threshold (alpha goes 0 -> 1 over it)", "", nonnegative)
+    blend: str = opt("scale", "how the blend band enters the PPE: scale (solve the band like interior particles, then "
+                     "multiply their pressure by alpha; the default, with which the coupled benchmarks were measured) "
+                     "or row (Skillen's row blend alpha * Poisson row + (1 - alpha) * (P = 0 row), METHOD.md's 'row "
+                     "times alpha' kept SPD: an extra diagonal (1 - alpha) / alpha, so P goes to 0 continuously as a "
+                     "particle nears the surface class; scale jumps there by ~14 % under the particle. The still tank "
+                     "and the dam break use row: no class-flip pressure spikes, fewer PCG iterations, docs/shifting.md)",
+                     choices=("scale", "row"))
     ghost_extension: bool = opt(True, "PPE rows next to free-surface particles get the missing kernel support as ghost "
                                 "neighbours holding the linear extension through P = 0 (an extra SPD diagonal 2 (w_full - w_a)); "
                                 "without it the truncated Laplacian over-predicts the pressure under the surface row")

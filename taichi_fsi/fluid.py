@@ -28,15 +28,23 @@ Choices where METHOD.md leaves room (documented here, as it asks):
   Solid particles finer than the fluid (``resolution.solid_dx``) carry their own volume ``V_b``: every
   neighbour sum weights b by ``V_b``, and the PPE pair weight is ``V_a V_b / V`` (row a scaled by
   ``V_a / V``, its right-hand side too), which keeps ``w_ab = w_ba``.
-* **Free surface and blend.** ``div r < threshold`` (1.4): class SURFACE, P = 0, the unknown is
-  removed (its neighbours keep the edge on their diagonal). ``threshold <= div r < threshold +
-  blend_width``: class BLEND, solved like an interior particle, then its solved pressure is scaled
-  by ``alpha = 0.5 (1 - cos(pi (div r - threshold) / blend_width))``. Scaling *after* the solve
-  keeps the operator SPD (the paper scales the PPE row, which would break symmetry).
+* **Free surface and blend** (``free_surface.blend``). ``div r < threshold`` (1.4): class SURFACE,
+  P = 0, the unknown is removed (its neighbours keep the edge on their diagonal). ``threshold <= div r
+  < threshold + blend_width``: class BLEND, with ``alpha = 0.5 (1 - cos(pi (div r - threshold) /
+  blend_width))``. ``row``: Skillen et al.'s row blend, ``alpha (A P - b)_a + (1 - alpha) A_aa P_a = 0``,
+  divided by alpha: row a gets the extra diagonal ``(1 - alpha) / alpha`` times its own, its
+  right-hand side stays. Only the diagonal changes, so A stays SPD, and P_a goes to 0 continuously as
+  alpha does: a particle crossing the threshold no longer switches its neighbours' solution (the
+  ghost extension below and the density-invariance term fade with the same alpha). ``scale``:
+  solve the band like interior particles, then multiply their pressure by alpha (SPD too, but the
+  solve itself jumps at the threshold: 14 % under a particle crossing it, and in the still tank a
+  surface particle flipping between the classes every step was the remaining pressure noise,
+  docs/shifting.md). METHOD.md's "multiplies the PPE row by alpha" is the row form.
 * **Ghost extension at the surface** (``free_surface.ghost_extension``, on by default): an unknown
   next to a SURFACE particle misses part of its kernel support; that part is taken as ghost
   neighbours holding the linear extension through P = 0, ``P_ghost = -P_a``, i.e. ``s_a = 2 (w_full -
-  sum_b w_ab)`` (w_full: the lattice value). Without it the truncated Laplacian puts ~1.5 rho g dx
+  sum_b w_ab)`` (w_full: the lattice value); with the row blend it is weighted by ``1 - alpha`` of
+  the most surface-like neighbour (1 next to a SURFACE particle). Without it the truncated Laplacian puts ~1.5 rho g dx
   under the surface row instead of rho g dx and the surface rows are pushed apart.
 * **Walls.** Wall particles are unknowns of the same PPE (Shao & Lo / Koshizuka style). Their u*
   is their prescribed velocity, so the velocity jump at the wall enters ``div u*``; that jump is the
@@ -102,7 +110,7 @@ class PClass(IntEnum):
 
 Geo = ti.types.struct(div_r=float, M=ti.types.matrix(2, 2, float), G=ti.types.matrix(2, 2, float),
                       lap_u=ti.types.vector(2, float), sigma=float)
-Div = ti.types.struct(div=float, diag=float, bdir=float, n_surf=ti.i32)
+Div = ti.types.struct(div=float, diag=float, bdir=float, n_surf=ti.i32, near=float)
 Sum = ti.types.struct(s=float, v=ti.types.vector(2, float))
 CG_BLOCK = 1  # CG iterations per kernel launch (unrolled: 4 cost 35 s of compile time, 1 costs ~9 s)
 Wet = ti.types.struct(ws=float, wsurf=float, u=ti.types.vector(2, float))
@@ -144,6 +152,7 @@ class FluidSolver:
         self.dry_dirichlet = fs.dry_boundary == "dirichlet"
         self.clip_negative = fs.negative_pressure == "clip"
         self.ghost = fs.free_surface.ghost_extension
+        self.row_blend = fs.free_surface.blend == "row"
         self.w_full, self.sigma0 = _full_support_weight(self.h, self.dx, self.eta2)
         self.gamma = float(fs.density_invariance)
 
@@ -343,6 +352,10 @@ class FluidSolver:
                     acc.bdir += wab * self.p[j]  # Dirichlet value (0 in a run; tests set others)
                     if cj == PClass.SURFACE:
                         acc.n_surf += 1
+                        acc.near = 1.0
+                if ti.static(self.row_blend):
+                    if cj == PClass.BLEND:  # how close to Dirichlet the nearest-to-surface neighbour is
+                        acc.near = ti.max(acc.near, 1.0 - self._alpha(self.div_r[j]))
 
     @ti.func
     def _pair_apply(self, i, j, acc: ti.template()):
@@ -509,21 +522,36 @@ class FluidSolver:
                 self.b[i] = 0.0
                 self.diag[i] = 1.0
             else:
-                acc = Div(div=0.0, diag=0.0, bdir=0.0, n_surf=0)
+                acc = Div(div=0.0, diag=0.0, bdir=0.0, n_surf=0, near=0.0)
                 self.grid.for_each_neighbor(i, self.xs[i], self._pair_div, acc)
                 bi = -self.rho / dt * acc.div * (self.volume(i) / self.V) + acc.bdir  # row scaled by V_i / V
                 extra = 0.0
                 if c == PClass.BOUNDARY:
                     extra = self.reg * acc.diag  # weak pin: no Dirichlet-free (singular) component
                 if ti.static(self.gamma > 0.0):
-                    if c == PClass.INTERIOR and acc.n_surf == 0:
+                    if ti.static(self.row_blend):  # fades out towards the surface, as the blend does
+                        if c != PClass.BOUNDARY:
+                            wd = self._alpha(self.div_r[i]) * (1.0 - acc.near)
+                            bi += wd * self.gamma * self.rho * (self.sigma[i] - self.sigma0) / (self.sigma0 * dt * dt)
+                    elif c == PClass.INTERIOR and acc.n_surf == 0:
                         # relaxed density invariance (Asai et al. 2012): compressed -> more pressure
                         bi += self.gamma * self.rho * (self.sigma[i] - self.sigma0) / (self.sigma0 * dt * dt)
                 if ti.static(self.ghost):
-                    if c != PClass.BOUNDARY and acc.n_surf > 0:
+                    if ti.static(self.row_blend):
+                        if c != PClass.BOUNDARY and acc.near > 0.0:
+                            # ghosts weighted by how Dirichlet the nearest surface neighbour is
+                            extra = 2.0 * acc.near * ti.max(self.w_full - acc.diag, 0.0)
+                    elif c != PClass.BOUNDARY and acc.n_surf > 0:
                         # missing support next to the free surface: ghost neighbours carrying the
                         # linear extension through P = 0 at the surface particles, P_ghost = -P_a
                         extra = 2.0 * ti.max(self.w_full - acc.diag, 0.0)
+                if ti.static(self.row_blend):
+                    if c == PClass.BLEND:
+                        # Skillen et al.'s row blend alpha (Poisson row) + (1 - alpha) (P = 0 row), divided
+                        # by alpha: an extra diagonal (1 - alpha) / alpha times the row's own (SPD); P -> 0
+                        # continuously as the particle nears the surface class
+                        a = ti.max(self._alpha(self.div_r[i]), 1e-6)
+                        extra += (1.0 - a) / a * (acc.diag + extra)
                 self.b[i] = bi
                 self.dshift[i] = extra
                 if acc.n_surf > 0:
@@ -638,7 +666,7 @@ class FluidSolver:
     def _finish_pressure(self):
         for i in range(self.n):
             c = self.cls[i]
-            if c == PClass.BLEND:  # eq. [21], applied to the solved pressure (keeps A SPD)
+            if c == PClass.BLEND and not ti.static(self.row_blend):  # eq. [21], on the solved pressure (keeps A SPD)
                 self.p[i] *= self._alpha(self.div_r[i])
             elif not self._unknown(i):
                 self.p[i] = 0.0

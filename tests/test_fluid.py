@@ -155,10 +155,14 @@ def test_projection_drives_divergence_of_random_field_down():
 
 def test_coarse_hydrostatic_tank_keeps_bottom_pressure_and_has_no_solid(scene_path):
     """Fluid-only scene: no solid stage or fields. Still water, dx = 2 cm, 0.3 s: the bottom
-    pressure stays within 5 % of rho g (H - y) and the water (nearly) still."""
+    pressure stays within 5 % of rho g (H - y) and the water (nearly) still. The run lands on an
+    end time that is no multiple of the step in equal steps, without a pressure spike at the end
+    (the projection carries the last step's residual divergence scaled by rho / dt: a short last
+    step spiked p_bottom by 150 Pa, 5 %, at dx = 1 cm)."""
     from taichi_fsi.simulation import Simulation
+    end = 0.3037
     sim = Simulation.from_scene(scene_path("hydrostatic"),
-                                overrides={"time.end": 0.3, "resolution.dx": 0.02, "time.cfl": 0.05,
+                                overrides={"time.end": end, "resolution.dx": 0.02, "time.cfl": 0.05,
                                            "shifting.scheme": "none"})  # the fluid solver alone
     assert "solid" not in sim.stages
     assert sim.particle_counts()["solid"] == 0
@@ -172,6 +176,11 @@ def test_coarse_hydrostatic_tank_keeps_bottom_pressure_and_has_no_solid(scene_pa
     assert m["p_bottom_error"] < 0.05, m
     assert m["max_speed_over_sqrt_gH"] < 0.02, m
     assert m["particles_lost"] == 0
+    t, p = sim.probes()["t"], sim.probes()["p_bottom"]
+    assert abs(t[-1] - end) < 1e-12
+    dt = np.diff(t[1:])
+    assert np.max(np.abs(dt[1:] / dt[:-1] - 1.0)) < 0.01, "the step jumps"
+    assert np.max(np.abs(np.diff(p[-20:]))) < 1e-3 * m["p_bottom_theory"], p[-20:]
 
 
 @pytest.mark.parametrize("shift", [{}, {"dry_walls": "air", "wall_guard": 1.1}], ids=["default", "dry_walls_air"])
@@ -232,3 +241,62 @@ def test_a_wall_extrapolated_pressure_probe_is_exact_for_hydrostatic_water(scene
     exact = 1000.0 * 9.81 * (0.3 - pts[:, 1])
     p = sim.fluid.pressure_at(pts, ["wall_extrapolated"] * len(pts))
     np.testing.assert_allclose(p, exact, rtol=1e-9)
+
+
+def _pressure_under_a_sinking_surface_particle(blend):
+    """A 16 x 16 column of still water in a tank; one top-row particle is moved down in steps of
+    0.02 dx so that its div r crosses the free-surface threshold (1.4 between 0.16 and 0.18 dx).
+    Returns (div r of the moved particle, pressure of the particle under it) per position, from one
+    projection each (u = 0, u* = g dt)."""
+    n = 16
+    cfg = _box_scene(n, h_factor=1.2, gravity=(0.0, -9.81), walls=True, extra={
+        "fluids": {"w": {"shape": {"box": {"min": [0, 0], "max": [1, 1]}}, "initial_pressure": "zero",
+                         "dynamic_viscosity": 0.0}},
+        "fluid_solver": {"pcg": {"tol": 1e-12, "max_iter": 5000}, "free_surface": {"blend": blend}}})
+    fs = _solver(cfg)
+    oid0 = fs.oid.to_numpy()
+    x_by_id = np.empty_like(fs.x.to_numpy())
+    x_by_id[oid0] = fs.x.to_numpy()
+    fluid_ids = np.arange(fs.n_fluid)
+    xf = x_by_id[fluid_ids]
+    top = fluid_ids[np.argmin(np.abs(xf[:, 0] - (7.5 / n)) + np.abs(xf[:, 1] - (15.5 / n)))]
+    below = fluid_ids[np.argmin(np.abs(xf[:, 0] - (7.5 / n)) + np.abs(xf[:, 1] - (14.5 / n)))]
+    out = []
+    for d in np.arange(0.10, 0.27, 0.02):
+        x = x_by_id.copy()
+        x[top, 1] -= d / n
+        cur = x[fs.oid.to_numpy()]
+        fs.x.from_numpy(cur)
+        fs.xs.from_numpy(cur)
+        fs.v.fill(0.0)
+        fs.p.fill(0.0)
+        fs._rebuild()
+        fs._geometry(1e-3)
+        fs._classify_boundary()
+        fs._divergence(1e-3)
+        it, rel, ok = fs.solve_pressure()
+        assert ok, (it, rel)
+        fs._finish_pressure()
+        slot = np.empty(fs.n, np.int64)
+        slot[fs.oid.to_numpy()[:fs.n]] = np.arange(fs.n)
+        out.append((fs.div_r.to_numpy()[slot[top]], fs.p.to_numpy()[slot[below]]))
+    return np.array(out)
+
+
+@pytest.mark.parametrize("blend", ["row", "scale"])
+def test_the_row_blend_is_continuous_where_a_particle_crosses_the_surface_threshold(blend):
+    """With the row blend (Skillen's alpha * Poisson row + (1 - alpha) * (P = 0 row)) the pressure
+    under a particle changes smoothly as its div r crosses 1.4; scaling the solved pressure instead
+    (blend: scale) jumps there (measured: 426 -> 486 Pa, 14 %, against steps of ~5 Pa), and that
+    jump, flipping back and forth, was the still tank's remaining pressure noise."""
+    res = _pressure_under_a_sinking_surface_particle(blend)
+    div_r, p = res[:, 0], res[:, 1]
+    assert div_r[0] < 1.4 < div_r[-1], div_r  # the scan crosses the threshold
+    k = int(np.argmax(div_r >= 1.4))
+    steps = np.abs(np.diff(p))
+    jump = steps[k - 1]
+    others = np.delete(steps, k - 1)
+    if blend == "row":
+        assert jump < 2.0 * np.max(others), (jump, others)
+    else:
+        assert jump > 5.0 * np.max(others), (jump, others)
