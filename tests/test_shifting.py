@@ -150,6 +150,29 @@ def test_a_lattice_block_has_a_sharp_surface_and_a_ragged_one_does_not():
     assert sm.surface_sharpness(div_r, 1.4, 0.2)["surface_band_ratio"] > 0
 
 
+def test_the_surface_layer_of_a_lattice_block_is_one_row_thick_and_its_length_its_perimeter():
+    """surface_thickness_rows: a 20 x 10 lattice block (no walls) has its outer row as surface (54
+    particles) along a perimeter of ~2 (20 + 10) dx: one row. Two rows flagged: two. On a floor,
+    the floor side is no free surface."""
+    f, d = _block()
+    x = f.x.to_numpy()[:f.n][f._ordered()]
+    div_r = f.shift.div_r.to_numpy()[:f.n][f._ordered()]
+    h = f.h
+    length = sm.free_surface_length(x, np.zeros((0, 2)), DX, h)
+    assert abs(length / (2 * (20 + 10) * DX) - 1.0) < 0.1, length / DX
+    one = sm.surface_thickness_rows(x, np.zeros((0, 2)), div_r, 1.4, 0.2, DX, h)
+    assert abs(one["surface_thickness_rows"] - 1.0) < 0.1, one
+    lo, hi = x.min(axis=0), x.max(axis=0)
+    edge = np.minimum(np.min(x - lo, axis=1), np.min(hi - x, axis=1))
+    two = sm.surface_thickness_rows(x, np.zeros((0, 2)), np.where(edge < 1.5 * DX, 1.0, 2.0), 1.4, 0.2, DX, h)
+    assert abs(two["surface_thickness_rows"] - 1.9) < 0.2, two  # 2 rows of a 20 x 10 block: 92 of ~60 dx
+    # the same block standing on three rows of floor particles: only the top and the sides are surface
+    fx = np.arange(lo[0] - 3 * DX, hi[0] + 3.5 * DX, DX)
+    floor = np.array([(a, lo[1] - k * DX) for a in fx for k in (1, 2, 3)])
+    on_floor = sm.free_surface_length(x, floor, DX, h)
+    assert abs(on_floor / ((20 + 2 * 10) * DX) - 1.0) < 0.12, on_floor / DX
+
+
 @pytest.mark.parametrize("dry_walls", [
     "air",
     pytest.param("wall", marks=pytest.mark.xfail(strict=True, reason="by design: dry_walls: wall counts the dry "

@@ -103,14 +103,82 @@ def surface_sharpness(div_r, chi, band):
     return out
 
 
+def free_surface_length(x_fluid, x_boundary, dx, h, spacing=0.25):
+    """Length [m] of the free surface (the summed lengths of :func:`free_surface_segments`)."""
+    seg = free_surface_segments(x_fluid, x_boundary, dx, h, spacing)
+    return float(np.sum(np.linalg.norm(seg[:, 1] - seg[:, 0], axis=1))) if len(seg) else 0.0
+
+
+def free_surface_segments(x_fluid, x_boundary, dx, h, spacing=0.25):
+    """The free surface as line segments (k, 2, 2): the contour C = 1/2 of the kernel sum
+    C(x) = sum_b dx^2 W(x - x_b) over fluid and boundary particles (about 1 inside, 0 in air), sampled
+    on a grid of spacing ``spacing`` dx, keeping the stretches where the fluid's share of C outweighs
+    the boundary's (a wall's own outer face is no free surface)."""
+    import contourpy
+    from ..sph_kernel import w_np
+    xf = np.asarray(x_fluid, float).reshape(-1, 2)
+    xb = np.asarray(x_boundary, float).reshape(-1, 2)
+    if len(xf) == 0:
+        return np.zeros((0, 2, 2))
+    g = spacing * dx
+    lo = xf.min(axis=0) - 3 * h
+    hi = xf.max(axis=0) + 3 * h
+    nx, ny = (np.ceil((hi - lo) / g).astype(int) + 1)
+    near = np.all((xb > lo - 2 * h) & (xb < hi + 2 * h), axis=1) if len(xb) else np.zeros(0, bool)
+    k = int(np.ceil(2 * h / g))
+    off = np.arange(-k, k + 1)
+    ox, oy = np.meshgrid(off, off, indexing="ij")
+    ox, oy = ox.ravel(), oy.ravel()
+
+    def splat(pts):
+        c = np.zeros((nx, ny))
+        if len(pts) == 0:
+            return c
+        i0 = np.rint((pts[:, 0] - lo[0]) / g).astype(int)
+        j0 = np.rint((pts[:, 1] - lo[1]) / g).astype(int)
+        ii = i0[:, None] + ox[None, :]
+        jj = j0[:, None] + oy[None, :]
+        r = np.hypot(lo[0] + ii * g - pts[:, :1], lo[1] + jj * g - pts[:, 1:])
+        ok = (ii >= 0) & (ii < nx) & (jj >= 0) & (jj < ny)
+        np.add.at(c, (ii[ok], jj[ok]), dx * dx * w_np(r[ok], h))
+        return c
+
+    cf, cb = splat(xf), splat(xb[near])
+    gx = lo[0] + g * np.arange(nx)
+    gy = lo[1] + g * np.arange(ny)
+    out = [np.zeros((0, 2, 2))]
+    for line in contourpy.contour_generator(gx, gy, (cf + cb).T).lines(0.5):
+        mid = 0.5 * (line[1:] + line[:-1])
+        i = np.clip(np.rint((mid[:, 0] - lo[0]) / g).astype(int), 0, nx - 1)
+        j = np.clip(np.rint((mid[:, 1] - lo[1]) / g).astype(int), 0, ny - 1)
+        keep = cf[i, j] > cb[i, j]
+        out.append(np.stack([line[:-1], line[1:]], axis=1)[keep])
+    return np.concatenate(out)
+
+
+def surface_thickness_rows(x_fluid, x_boundary, div_r, chi, band, dx, h):
+    """Thickness of the free-surface layer in particle rows: the particles the pressure solve treats
+    as surface or blend (div r < chi + band), each taking dx of surface, over the surface's length
+    (:func:`free_surface_length`). One clean row of surface particles reads ~1; a surface that
+    frays into a layer of partly-supported particles reads more. Spray counts on both sides (its
+    particles are surface particles, its outline is surface length)."""
+    n_layer = int(np.sum(np.asarray(div_r, float) < chi + band))
+    length = free_surface_length(x_fluid, x_boundary, dx, h)
+    return {"surface_length": length, "surface_thickness_rows": n_layer * dx / length if length > 0 else float("nan")}
+
+
 def shifting_metrics(cfg, sim):
     """detached counts and surface sharpness from the final state (empty without a fluid)."""
     if sim is None or getattr(sim, "fluid", None) is None:
         return {}
-    fl = sim.particles()["fluid"]
+    parts = sim.particles()
+    fl = parts["fluid"]
     out = detached(fl["x"], sim.fluid.h)
     fs = cfg.fluid_solver.free_surface
     out.update(surface_sharpness(fl["div_r"], float(fs.threshold), float(fs.blend_width)))
+    xb = np.concatenate([v["x"] for k, v in parts.items() if k != "fluid" and "x" in v] or [np.zeros((0, 2))])
+    out.update(surface_thickness_rows(fl["x"], xb, fl["div_r"], float(fs.threshold), float(fs.blend_width),
+                                      cfg.dx, sim.fluid.h))
     if sim.fluid.shift is not None:
         out["shifter_splashed"] = sim.fluid.shift.splashed()
     return out

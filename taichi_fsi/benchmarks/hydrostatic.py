@@ -7,13 +7,19 @@ Metrics: ``p_bottom_error`` (relative, time-mean over the last 10 % of the run),
 the whole run: the issue's "stays below"),
 ``surface_rms`` (RMS height of the top particle layer about its mean, in dx), ``particles_lost``.
 Shifting ablation (issue 5, definitions in ``_surface_metrics``): ``p_bottom_noise`` (std of p_bottom
-about its centred 0.05 s moving average, in Pa; ``p_bottom_noise_rel`` the same over the theory),
+about its centred 0.05 s moving average, in Pa; ``p_bottom_noise_rel`` the same over the theory;
+``p_bottom_noise_settled`` the same from t = 0.05 s, after the start-up transient below),
 ``detached``, ``detached_off_body``, ``n_free_surface``, ``n_surface_band``, ``surface_band_ratio``,
 ``surface_layer_rows``, ``surface_span_dx`` (highest minus lowest top-layer particle, in dx).
 """
 import numpy as np
 
-from ._surface_metrics import noise_about_moving_average, shifting_metrics
+from ._surface_metrics import NOISE_WINDOW, noise_about_moving_average, shifting_metrics
+
+# the still tank's start-up: the first solve holds only the one-step projection's pressure (-21 % at
+# the floor); the next few steps carry the residual divergence up to the settled value (-608, +408,
+# +118, +26, +7 Pa in steps 1-5 at dx = 1 cm). That transient is over before one averaging window.
+SETTLED_FROM = NOISE_WINDOW
 
 
 def _water(cfg):
@@ -41,6 +47,8 @@ def metrics(cfg, probes, sim):
     out["p_bottom_noise"] = noise
     out["p_bottom_noise_rel"] = noise / p_th
     out["p_bottom_noise_samples"] = n
+    settled, _ = noise_about_moving_average(t, p, t_from=SETTLED_FROM)
+    out["p_bottom_noise_settled"] = settled
     speed_probes = [n for n, pr in cfg.probes.items() if pr.kind == "fluid_max_speed"]
     if speed_probes:
         vmax = float(np.max(probes[speed_probes[0]]))
