@@ -20,6 +20,23 @@ def lattice_count(length: float, dx: float) -> int:
     return max(0, int(np.ceil(length / dx - 0.5 - 1e-9)))
 
 
+def continued_lattice(origin, b: Box, dx: float) -> np.ndarray:
+    """The lattice origin + (i + 1/2) dx (i any integer) continued into box b: the points with
+    b.min <= p < b.max on each axis. A clamp is filled this way, on its body's lattice, so that the
+    clamp's first row sits exactly one spacing from the body's last one whatever the clamp box's
+    depth (filled on its own lattice, a 9.6 mm clamp under the 3 mm baffle left a 1.2 dx gap, 1.75 dx
+    at 0.75 mm, and the obstacle bent 46-58 % more than a clamped beam)."""
+    axes = []
+    for k in range(2):
+        lo = int(np.floor((b.min[k] - origin[k]) / dx - 0.5)) - 1
+        hi = int(np.ceil((b.max[k] - origin[k]) / dx - 0.5)) + 1
+        p = origin[k] + (np.arange(lo, hi + 1) + 0.5) * dx
+        tol = 1e-9 * dx
+        axes.append(p[(p >= b.min[k] - tol) & (p < b.max[k] - tol)])
+    x, y = np.meshgrid(axes[0], axes[1], indexing="ij")
+    return np.stack([x.ravel(), y.ravel()], axis=1)
+
+
 def fill_box(b: Box, dx: float) -> np.ndarray:
     nx = lattice_count(b.max[0] - b.min[0], dx)
     ny = lattice_count(b.max[1] - b.min[1], dx)
@@ -90,10 +107,12 @@ def solid_layout(cfg: SceneConfig) -> Layout:
     pieces = []
     for i, s in enumerate(cfg.solids.values()):
         body = fill_box(s.shape.box, dx)
-        clamp_pts = fill_box(s.clamp.box, dx) if s.clamp is not None else np.zeros((0, 2))
+        clamp_pts = continued_lattice(s.shape.box.min, s.clamp.box, dx) if s.clamp is not None else np.zeros((0, 2))
         if len(clamp_pts):  # a clamp overlapping the body itself: the body's particles there are clamped
             inb = _inside(body, s.clamp.box, -1e-9 * dx)
-            clamp_pts = clamp_pts[~_inside(clamp_pts, s.shape.box, 0.49 * dx)]
+            d2 = np.min(np.sum((clamp_pts[:, None, :] - body[None, :, :]) ** 2, axis=-1), axis=1) if len(body) else None
+            if d2 is not None:
+                clamp_pts = clamp_pts[d2 > (0.49 * dx) ** 2]  # a body particle is there already
             clamped = np.concatenate([inb, np.ones(len(clamp_pts), bool)])
         else:
             clamped = np.zeros(len(body), bool)

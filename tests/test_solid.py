@@ -175,3 +175,43 @@ def test_coarse_plate_period_amplitude_and_energy_against_thin_plate_theory(scen
     assert np.abs(snap["u"][snap["clamped"] == 1]).max() == 0.0  # the clamp itself never moves
     # the second-order clamp: 3.1 % at dx = 4 mm; a fixed clamp acts ~1.7 dx inside the clamp box: 6.9 %
     assert abs(m["period_error"]) < {"mirror": 0.04, "fixed": 0.08}[clamp]
+
+
+def _obstacle_scene(dx, clamp):
+    """The elastic obstacle of scenes/elastic_baffle.yaml alone, lying along x, clamped at x <= 0 by a
+    9.6 mm deep clamp (no multiple of dx), under a uniform body force of 1 m/s^2 across it."""
+    from taichi_fsi.config import build_scene
+    return build_scene({
+        "name": "obstacle", "domain": {"min": [-0.03, -0.1], "max": [0.15, 0.1]},
+        "resolution": {"dx": dx}, "time": {"end": 0.66}, "gravity": [0.0, -1.0],
+        "solids": {"obstacle": {"shape": {"box": {"min": [0.0, -0.006], "max": [0.08, 0.006]}},
+                                "clamp": {"box": {"min": [-0.0096, -0.006], "max": [0.0, 0.006]}},
+                                "clamp_condition": clamp,
+                                "material": {"density": 2500, "youngs_modulus": 1.0e6, "poisson": 0.0}}},
+        "probes": {"tip": {"kind": "solid_point", "body": "obstacle", "at": [0.08, 0.0]}},
+        "output": {"every": 0.05, "frames": False, "video": False},
+        "stability": {"energy_growth": 1.0e9}})  # the load does work: no energy budget
+
+
+def test_a_clamp_is_filled_on_its_bodys_lattice_one_spacing_from_the_body():
+    from taichi_fsi.geometry import solid_layout
+    for dx in (0.003, 0.0015, 0.00075):
+        lay = solid_layout(_obstacle_scene(dx, "fixed"))
+        x, cl = lay.x, lay.extra["clamped"] == 1
+        assert abs(x[~cl, 0].min() - x[cl, 0].max() - dx) < 1e-9 * dx, dx  # was 1.2 / 1.4 / 1.75 dx
+        assert -x[cl, 0].min() <= 0.0096 + 1e-12 and -x[cl, 0].min() > 0.0096 - dx
+
+
+@pytest.mark.parametrize("clamp, bound", [("mirror", 0.2), ("fixed", 0.35)])
+def test_the_clamped_obstacle_bends_like_a_beam_under_a_uniform_load(clamp, bound):
+    """Static tip deflection (the mean of the undamped oscillation from rest) against the cantilever
+    q L^4 / 8 EI plus shear (1.086 mm), at dx = 3 mm (4 particles through the 12 mm obstacle).
+    Measured: mirror +14 %, fixed +26 % (at 1.5 mm: -1.3 % and +10 %). On its own lattice the 9.6 mm
+    clamp stood 1.2 dx off the body: +44 % fixed, and the mirror ghosts missed their images (8 mm)."""
+    sim = Simulation(_obstacle_scene(0.003, clamp), render=False)
+    sim.run()
+    uy = sim.probes()["tip_uy"]
+    q, EI, L = 2500 * 0.012 * 1.0, 1.0e6 * 0.012 ** 3 / 12, 0.08
+    beam = q * L ** 4 / (8 * EI) * (1 + 4 * EI / (5 / 6 * 0.5e6 * 0.012 * L ** 2))
+    err = -np.mean(uy) / beam - 1
+    assert abs(err) < bound, err
