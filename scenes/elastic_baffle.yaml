@@ -3,8 +3,8 @@
 # released from hydrostatic rest; elastic obstacle b = 0.012 m wide x 0.08 m high (faces at
 # x = 0.286 and 0.298) clamped in the floor. Default dx = 3 mm (4 particles through the obstacle;
 # 0.5 s in ~9 min on 2 cores, the 10-minute budget); the paper's dx = 2.4 mm is
-# `--set resolution.dx=0.0024` (2-3 times longer). First peak against dx (README): 71.9 mm at 4 mm,
-# 58.0 mm at 3 mm, 53.5 mm at 2.4 mm; the published 41-49 mm.
+# `--set resolution.dx=0.0024` (2-3 times longer). First peak (README): 49.0 mm at 0.229 s at 3 mm
+# with the mirror clamp below; the published 41-49 mm at 0.22-0.26 s.
 name: elastic_baffle
 benchmark: elastic_baffle
 domain: {min: [-0.02, -0.03], max: [0.604, 0.604]}
@@ -19,6 +19,10 @@ solids:
   baffle:
     shape: {box: {min: [0.286, 0.0], max: [0.298, 0.08]}}
     clamp: {box: {min: [0.286, -0.0096], max: [0.298, 0.0]}}
+    # U = 0 on the floor face itself (as the plate scene): alone under a uniform load the obstacle bends
+    # 14 % more than the clamped beam at 3 mm (fixed: 26 %), and with water the fixed clamp (METHOD.md 4)
+    # let it swing 27 mm upstream at 0.14-0.2 s (docs/fluid.md, session 5)
+    clamp_condition: mirror
     material: {density: 2500, youngs_modulus: 1.0e6, poisson: 0.0}
 fluid_solver: {pcg: {tol: 1.0e-4, max_iter: 500}}
 probes:
