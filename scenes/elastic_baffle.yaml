@@ -3,7 +3,7 @@
 # released from hydrostatic rest; elastic obstacle b = 0.012 m wide x 0.08 m high (faces at
 # x = 0.286 and 0.298) clamped in the floor. Default dx = 3 mm (4 particles through the obstacle;
 # 0.5 s in ~9 min on 2 cores, the 10-minute budget); the paper's dx = 2.4 mm is
-# `--set resolution.dx=0.0024` (2-3 times longer). First peak (README): 49.0 mm at 0.229 s at 3 mm
+# `--set resolution.dx=0.0024` (2-3 times longer). First peak (README): 44.9 and 49.0 mm in two runs at 3 mm
 # with the mirror clamp below; the published 41-49 mm at 0.22-0.26 s.
 name: elastic_baffle
 benchmark: elastic_baffle
