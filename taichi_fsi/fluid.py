@@ -528,10 +528,11 @@ class FluidSolver:
                 extra = 0.0
                 if c == PClass.BOUNDARY:
                     extra = self.reg * acc.diag  # weak pin: no Dirichlet-free (singular) component
+                ai = self._alpha(self.div_r[i])  # 1 for interior particles
                 if ti.static(self.gamma > 0.0):
                     if ti.static(self.row_blend):  # fades out towards the surface, as the blend does
                         if c != PClass.BOUNDARY:
-                            wd = self._alpha(self.div_r[i]) * (1.0 - acc.near)
+                            wd = ai * (1.0 - acc.near)
                             bi += wd * self.gamma * self.rho * (self.sigma[i] - self.sigma0) / (self.sigma0 * dt * dt)
                     elif c == PClass.INTERIOR and acc.n_surf == 0:
                         # relaxed density invariance (Asai et al. 2012): compressed -> more pressure
@@ -550,7 +551,7 @@ class FluidSolver:
                         # Skillen et al.'s row blend alpha (Poisson row) + (1 - alpha) (P = 0 row), divided
                         # by alpha: an extra diagonal (1 - alpha) / alpha times the row's own (SPD); P -> 0
                         # continuously as the particle nears the surface class
-                        a = ti.max(self._alpha(self.div_r[i]), 1e-6)
+                        a = ti.max(ai, 1e-6)
                         extra += (1.0 - a) / a * (acc.diag + extra)
                 self.b[i] = bi
                 self.dshift[i] = extra

@@ -110,9 +110,8 @@ def solid_layout(cfg: SceneConfig) -> Layout:
         clamp_pts = continued_lattice(s.shape.box.min, s.clamp.box, dx) if s.clamp is not None else np.zeros((0, 2))
         if len(clamp_pts):  # a clamp overlapping the body itself: the body's particles there are clamped
             inb = _inside(body, s.clamp.box, -1e-9 * dx)
-            d2 = np.min(np.sum((clamp_pts[:, None, :] - body[None, :, :]) ** 2, axis=-1), axis=1) if len(body) else None
-            if d2 is not None:
-                clamp_pts = clamp_pts[d2 > (0.49 * dx) ** 2]  # a body particle is there already
+            # on the same lattice, a clamp point strictly inside the body's box is a body particle
+            clamp_pts = clamp_pts[~_inside(clamp_pts, s.shape.box, -1e-9 * dx)]
             clamped = np.concatenate([inb, np.ones(len(clamp_pts), bool)])
         else:
             clamped = np.zeros(len(body), bool)
