@@ -270,8 +270,9 @@ class FreeSurfaceConfig:
                      "multiply their pressure by alpha; the default, with which the coupled benchmarks were measured) "
                      "or row (Skillen's row blend alpha * Poisson row + (1 - alpha) * (P = 0 row), METHOD.md's 'row "
                      "times alpha' kept SPD: an extra diagonal (1 - alpha) / alpha, so P goes to 0 continuously as a "
-                     "particle nears the surface class; scale jumps there by ~14 % under the particle. The still tank "
-                     "and the dam break use row: no class-flip pressure spikes, fewer PCG iterations, docs/shifting.md)",
+                     "particle nears the surface class; scale jumps there by ~14 % under the particle. No scene uses "
+                     "row: it removes the class-flip spikes and saves ~1/6 of the PCG iterations, but gave a 5 s "
+                     "transient in the still tank and a 451 kPa impact sample in the dam break, docs/fluid.md)",
                      choices=("scale", "row"))
     ghost_extension: bool = opt(True, "PPE rows next to free-surface particles get the missing kernel support as ghost "
                                 "neighbours holding the linear extension through P = 0 (an extra SPD diagonal 2 (w_full - w_a)); "

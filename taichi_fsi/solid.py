@@ -181,8 +181,16 @@ def mirror_partners(cfg: SceneConfig, x, block, clamped):
         if len(face) != 1:
             raise ValueError(f"solids.{name}: clamp_condition mirror needs a clamp box that touches exactly one "
                              f"face of the shape (clamp {c.min}..{c.max}, shape {b.min}..{b.max})")
-        ax, pos = face[0]
+        ax, side = face[0]
         body = np.nonzero((block == bi) & (clamped == 0))[0]
+        # the face is the body lattice's own (last row + dx/2), not the box face: a box that is no
+        # multiple of dx ends short of its lattice face (the 79 mm gate at dx = 2 mm: rows to 0.077,
+        # face 0.078), and mirrored across the box face no ghost met a body particle; the clamp
+        # then held U = 0 with stress-free particles, a hinge (+83 % static deflection)
+        if side == b.max[ax]:
+            pos = x[body, ax].max() + 0.5 * dx
+        else:
+            pos = x[body, ax].min() - 0.5 * dx
         key = {tuple(k): i for k, i in zip(np.round(x[body] / (0.5 * dx)).astype(np.int64).tolist(), body)}
         for ci in np.nonzero((block == bi) & (clamped != 0))[0]:
             img = x[ci].copy()
@@ -190,6 +198,10 @@ def mirror_partners(cfg: SceneConfig, x, block, clamped):
             j = key.get(tuple(np.round(img / (0.5 * dx)).astype(np.int64).tolist()))
             if j is not None and np.linalg.norm(x[j] - img) < 0.01 * dx:
                 ghost_of[ci] = j
+            elif abs(x[ci, ax] - pos) < K.SUPPORT * cfg.solid_h:
+                raise ValueError(f"solids.{name}: the mirror clamp particle at {x[ci].tolist()} (within the kernel "
+                                 f"support of the clamp face {ax and 'y' or 'x'} = {pos:g}) has no body particle at "
+                                 f"its image {img.tolist()}: give the clamp box the body's width")
     mirror_of = np.full(n, -1, np.int32)
     has = ghost_of >= 0
     mirror_of[ghost_of[has]] = np.nonzero(has)[0]

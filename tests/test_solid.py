@@ -202,6 +202,28 @@ def test_a_clamp_is_filled_on_its_bodys_lattice_one_spacing_from_the_body():
         assert -x[cl, 0].min() <= 0.0096 + 1e-12 and -x[cl, 0].min() > 0.0096 - dx
 
 
+@pytest.mark.parametrize("solid_dx", [0.002, 0.0016667, 0.001])
+def test_every_mirror_ghost_of_the_gate_meets_its_body_particle_across_the_lattice_face(scene_path, solid_dx):
+    """The 79 mm x 5 mm gate is no multiple of 2 or 1.667 mm: its lattice ends short of the box face. Mirrored
+    across the box face (the old code) no ghost met a body particle, the clamp held U = 0 with
+    stress-free particles, a hinge: the static tip deflection under a sideways load was +83 % at 2 mm
+    (1.65 mm against the plane-strain beam's 0.90 mm) and +76 % at 1.667 mm under a ~40 mm load (63.8 mm
+    against the elastica's 36.3 mm); at 1 mm, where the faces agree, +3.7 % and +3 %."""
+    from taichi_fsi.config import load_scene
+    from taichi_fsi.geometry import solid_layout
+    from taichi_fsi.solid import mirror_partners
+    cfg, _ = load_scene(scene_path("dam_break_elastic_gate"), overrides=[
+        "solids.gate.clamp_condition=mirror", f"resolution.solid_dx={solid_dx}"])
+    lay = solid_layout(cfg)
+    cl = lay.extra["clamped"] == 1
+    ghost_of, mirror_of = mirror_partners(cfg, lay.x, lay.block, lay.extra["clamped"])
+    assert cl.sum() > 0 and np.all(ghost_of[cl] >= 0)
+    body, ghost = lay.x[ghost_of[cl]], lay.x[cl]
+    face = lay.x[~cl, 1].max() + 0.5 * solid_dx  # the body lattice's top face
+    assert np.allclose(ghost[:, 0], body[:, 0]) and np.allclose(ghost[:, 1] - face, face - body[:, 1])
+    assert np.all(mirror_of[ghost_of[cl]] == np.nonzero(cl)[0])
+
+
 @pytest.mark.parametrize("clamp, bound", [("mirror", 0.2), ("fixed", 0.35)])
 def test_the_clamped_obstacle_bends_like_a_beam_under_a_uniform_load(clamp, bound):
     """Static tip deflection (the mean of the undamped oscillation from rest) against the cantilever
