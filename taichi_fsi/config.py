@@ -68,6 +68,10 @@ def poisson_range(v):
     return None if -1 < v < 0.5 else "must be in (-1, 0.5)"
 
 
+def jitter_range(v):
+    return None if 0 <= v < 0.5 else "must be in [0, 0.5) (a fraction of dx: 0.5 or more lets neighbours swap or meet)"
+
+
 def unit_interval_open(v):
     return None if 0 < v < 1 else "must be in (0, 1)"
 
@@ -148,6 +152,11 @@ class FluidBlock:
     dynamic_viscosity: float = opt(1.0e-3, "dynamic viscosity mu (nu = mu / rho)", "Pa s", nonnegative)
     initial_pressure: str = opt("hydrostatic", "initial pressure: hydrostatic (rho g depth below the block top) or zero",
                                 choices=("hydrostatic", "zero"))
+    jitter: float = opt(0.0, "a disordered start: each particle moved by a uniform random amount in [-jitter, jitter] dx "
+                        "on each axis (seeded by jitter_seed; below 0.5 each particle stays inside its own lattice "
+                        "cell). 0 keeps the lattice. For the shifting ablation: on an undisturbed lattice "
+                        "there is nothing for shifting to repair (docs/shifting.md)", "dx", jitter_range)
+    jitter_seed: int = opt(0, "seed of the jitter's random generator (the same seed, the same start)")
 
 
 @dataclass(frozen=True)

@@ -95,7 +95,13 @@ def _layout(pieces, names, extra_keys=()):
 def fluid_layout(cfg: SceneConfig) -> Layout:
     dx = cfg.dx
     names = list(cfg.fluids)
-    pieces = [(fill_box(b.shape.box, dx), i, {}) for i, b in enumerate(cfg.fluids.values())]
+    pieces = []
+    for i, b in enumerate(cfg.fluids.values()):
+        x = fill_box(b.shape.box, dx)
+        if b.jitter > 0:
+            rng = np.random.default_rng(b.jitter_seed)
+            x = x + rng.uniform(-b.jitter, b.jitter, x.shape) * dx
+        pieces.append((x, i, {}))
     return _layout(pieces, names)
 
 

@@ -2,10 +2,11 @@
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from taichi_fsi.config import SceneError, apply_overrides, build_scene, load_raw, load_scene, scene_keys_markdown
-from taichi_fsi.geometry import fill_box, lattice_count, solid_layout, wall_layout
+from taichi_fsi.geometry import fill_box, fluid_layout, lattice_count, solid_layout, wall_layout
 from taichi_fsi.config import Box
 
 from conftest import ROOT, SCENES
@@ -73,6 +74,19 @@ def test_overlapping_bodies_are_rejected_but_a_clamp_may_sit_in_a_wall():
     d = np.linalg.norm(walls.x[:, None] - solid.x[None], axis=-1)
     assert d.min() > 0.49 * cfg.dx
     assert walls.n == 10 * 20 - 4 * 10
+
+
+def test_a_jittered_start_keeps_each_particle_in_its_cell_and_repeats_with_its_seed():
+    tank = SCENES / "hydrostatic.yaml"
+    x0 = fluid_layout(load_scene(tank)[0]).x
+    j = [fluid_layout(load_scene(tank, ["fluids.water.jitter=0.2", f"fluids.water.jitter_seed={s}"])[0]).x
+         for s in (0, 0, 1)]
+    dx = 0.01
+    d = (j[0] - x0) / dx
+    assert np.abs(d).max() <= 0.2 and np.abs(d).max() > 0.19  # uniform in [-0.2, 0.2] dx
+    assert abs(d.mean()) < 0.01 and abs(d.std() - 0.2 / np.sqrt(3)) < 0.01
+    assert np.array_equal(j[0], j[1]) and not np.allclose(j[0], j[2])
+    assert "jitter" in _err(["fluids.water.jitter=0.5"], tank) and "[0, 0.5)" in _err(["fluids.water.jitter=0.5"], tank)
 
 
 def test_lattice_fills_box_at_half_offsets():
