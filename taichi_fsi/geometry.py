@@ -38,12 +38,8 @@ def continued_lattice(origin, b: Box, dx: float) -> np.ndarray:
 
 
 def fill_box(b: Box, dx: float) -> np.ndarray:
-    nx = lattice_count(b.max[0] - b.min[0], dx)
-    ny = lattice_count(b.max[1] - b.min[1], dx)
-    i, j = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
-    x = b.min[0] + (i.ravel() + 0.5) * dx
-    y = b.min[1] + (j.ravel() + 0.5) * dx
-    return np.stack([x, y], axis=1)
+    """The lattice b.min + (i + 1/2) dx inside b (its own lattice)."""
+    return continued_lattice(b.min, b, dx)
 
 
 def _rect_points(x0, y0, x1, y1, dx):

@@ -175,9 +175,9 @@ def mirror_partners(cfg: SceneConfig, x, block, clamped):
             continue
         b, c = s.shape.box, s.clamp.box
         tol = 1e-9 + 0.01 * dx
-        faces = [(0, b.min[0], c.max[0] <= b.min[0] + tol), (0, b.max[0], c.min[0] >= b.max[0] - tol),
-                 (1, b.min[1], c.max[1] <= b.min[1] + tol), (1, b.max[1], c.min[1] >= b.max[1] - tol)]
-        face = [(ax, pos) for ax, pos, ok in faces if ok]
+        faces = [(0, -1, c.max[0] <= b.min[0] + tol), (0, 1, c.min[0] >= b.max[0] - tol),
+                 (1, -1, c.max[1] <= b.min[1] + tol), (1, 1, c.min[1] >= b.max[1] - tol)]
+        face = [(ax, side) for ax, side, ok in faces if ok]
         if len(face) != 1:
             raise ValueError(f"solids.{name}: clamp_condition mirror needs a clamp box that touches exactly one "
                              f"face of the shape (clamp {c.min}..{c.max}, shape {b.min}..{b.max})")
@@ -187,10 +187,7 @@ def mirror_partners(cfg: SceneConfig, x, block, clamped):
         # multiple of dx ends short of its lattice face (the 79 mm gate at dx = 2 mm: rows to 0.077,
         # face 0.078), and mirrored across the box face no ghost met a body particle; the clamp
         # then held U = 0 with stress-free particles, a hinge (+83 % static deflection)
-        if side == b.max[ax]:
-            pos = x[body, ax].max() + 0.5 * dx
-        else:
-            pos = x[body, ax].min() - 0.5 * dx
+        pos = x[body, ax].max() + 0.5 * dx if side > 0 else x[body, ax].min() - 0.5 * dx
         key = {tuple(k): i for k, i in zip(np.round(x[body] / (0.5 * dx)).astype(np.int64).tolist(), body)}
         for ci in np.nonzero((block == bi) & (clamped != 0))[0]:
             img = x[ci].copy()
@@ -200,7 +197,7 @@ def mirror_partners(cfg: SceneConfig, x, block, clamped):
                 ghost_of[ci] = j
             elif abs(x[ci, ax] - pos) < K.SUPPORT * cfg.solid_h:
                 raise ValueError(f"solids.{name}: the mirror clamp particle at {x[ci].tolist()} (within the kernel "
-                                 f"support of the clamp face {ax and 'y' or 'x'} = {pos:g}) has no body particle at "
+                                 f"support of the clamp face {'xy'[ax]} = {pos:g}) has no body particle at "
                                  f"its image {img.tolist()}: give the clamp box the body's width")
     mirror_of = np.full(n, -1, np.int32)
     has = ghost_of >= 0
