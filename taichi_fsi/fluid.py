@@ -113,6 +113,11 @@ Geo = ti.types.struct(div_r=float, M=ti.types.matrix(2, 2, float), G=ti.types.ma
 Div = ti.types.struct(div=float, diag=float, bdir=float, n_surf=ti.i32, near=float)
 Sum = ti.types.struct(s=float, v=ti.types.vector(2, float))
 CG_BLOCK = 1  # CG iterations per kernel launch (unrolled: 4 cost 35 s of compile time, 1 costs ~9 s)
+# Dot products of the PCG are summed in a fixed order: each particle's term into a field, chunks of
+# RED_CHUNK particles summed in parallel, the chunk sums serially. A parallel `red[k] += term` adds
+# in the order the threads happen to run, so two runs of the same scene differed in the last bits
+# and, in a chaotic flow (the elastic gate), by millimetres after 0.1 s.
+RED_CHUNK = 64
 Wet = ti.types.struct(ws=float, wsurf=float, u=ti.types.vector(2, float))
 Grad = ti.types.struct(form=float, g=ti.types.vector(2, float), rmin=float)
 Ext = ti.types.struct(pw=float, rw=ti.types.vector(2, float), ws=float)
@@ -210,6 +215,9 @@ class FluidSolver:
         self.d = ti.field(float, n)  # CG direction
         self.dn = ti.field(float, n)  # next direction (written by the apply loop, copied to d by the update loop)
         self.red = ti.field(float, 6)  # reductions, see _cg_block
+        self.n_chunks = (n + RED_CHUNK - 1) // RED_CHUNK
+        self.term = ti.Vector.field(2, float, n)  # per-particle terms of the dot products (summed in order)
+        self.part = ti.Vector.field(2, float, self.n_chunks)  # their chunk sums
         self.stat = ti.field(float, 4)  # 0 u_max, 1 nu_t max, 2 count of non-finite, 3 a_max
         self.bad = ti.field(ti.i32, ())
         lo, hi = cfg.domain.min, cfg.domain.max
@@ -514,7 +522,6 @@ class FluidSolver:
     @ti.kernel
     def _divergence(self, dt: float):
         """Right-hand side b = -(rho/dt) div u* (+ Dirichlet values) and the Jacobi diagonal."""
-        self.red[3] = 0.0
         for i in range(self.n):
             c = self.cls[i]
             self.near_fs[i] = 1 if c == PClass.SURFACE else 0
@@ -558,7 +565,11 @@ class FluidSolver:
                 if acc.n_surf > 0:
                     self.near_fs[i] = 1
                 self.diag[i] = ti.max(acc.diag + extra, 1e-30)
-                self.red[3] += self.b[i] ** 2
+        for i in range(self.n):
+            self.term[i] = ti.Vector([self.b[i] ** 2, 0.0])  # b = 0 off the unknowns
+        self._sum_terms()
+        for _ in range(1):
+            self.red[3] = self._total()[0]
 
     @ti.func
     def volume(self, j):
@@ -599,30 +610,53 @@ class FluidSolver:
     @ti.kernel
     def _apply(self, beta: float):
         """dn = z + beta d on unknowns; q = A dn; red[0] = dn . q (matrix-free, eq. [12])."""
-        self.red[0] = 0.0
         for i in range(self.n):
             if self._unknown(i):
-                self.red[0] += self._apply_row(i, beta)
+                self.term[i] = ti.Vector([self._apply_row(i, beta), 0.0])
             else:
                 self.dn[i] = 0.0
                 self.q[i] = 0.0
+                self.term[i] = ti.Vector([0.0, 0.0])
+        self._sum_terms()
+        for _ in range(1):
+            self.red[0] = self._total()[0]
+
+    @ti.func
+    def _sum_terms(self):
+        """Chunk sums of the per-particle terms, each chunk in particle order (a top-level loop: parallel)."""
+        for c in range(self.n_chunks):
+            s = ti.Vector([0.0, 0.0])
+            for i in range(c * RED_CHUNK, ti.min((c + 1) * RED_CHUNK, self.n)):
+                s += self.term[i]
+            self.part[c] = s
+
+    @ti.func
+    def _total(self):
+        """The chunk sums added in chunk order (call inside a one-iteration loop: serial)."""
+        t = ti.Vector([0.0, 0.0])
+        for c in range(self.n_chunks):
+            t += self.part[c]
+        return t
 
     @ti.kernel
     def _residual0(self):
         """r = b - q (q = A p0), z = M^-1 r; red[1] = r.z, red[2] = r.r."""
-        self.red[1] = 0.0
-        self.red[2] = 0.0
         for i in range(self.n):
             if self._unknown(i):
                 ri = self.b[i] - self.q[i]
                 self.r[i] = ri
                 zi = ri / self.diag[i] if ti.static(self.jacobi) else ri
                 self.z[i] = zi
-                self.red[1] += ri * zi
-                self.red[2] += ri * ri
+                self.term[i] = ti.Vector([ri * ri, ri * zi])  # as _cg_block's update loop writes them
             else:
                 self.r[i] = 0.0
                 self.z[i] = 0.0
+                self.term[i] = ti.Vector([0.0, 0.0])  # stays 0 for the whole solve (the unknowns are fixed)
+        self._sum_terms()
+        for _ in range(1):
+            t = self._total()
+            self.red[1] = t[1]
+            self.red[2] = t[0]
 
     @ti.kernel
     def _cg_block(self, first: ti.i32, tol2: float, max_iter: ti.i32):
@@ -639,17 +673,17 @@ class FluidSolver:
             else:
                 if self.red[4] != 0.0:
                     beta = self.red[1] / self.red[4]
-            self.red[0] = 0.0
             for i in range(self.n):  # q = A (z + beta d)
                 if act == 1 and self._unknown(i):
-                    self.red[0] += self._apply_row(i, beta)
+                    self.term[i][0] = self._apply_row(i, beta)
+            self._sum_terms()
+            for _ in range(1):
+                self.red[0] = self._total()[0]  # d.q (inactive: unused)
             alpha = 0.0
             if act == 1:
                 if self.red[0] > 0.0:
                     alpha = self.red[1] / self.red[0]
                 self.red[4] = self.red[1]
-                self.red[1] = 0.0
-                self.red[2] = 0.0
                 self.red[5] += 1.0
             for i in range(self.n):  # p += alpha d, r -= alpha q, z = M^-1 r
                 if act == 1 and self._unknown(i):
@@ -660,8 +694,13 @@ class FluidSolver:
                     self.r[i] = ri
                     zi = ri / self.diag[i] if ti.static(self.jacobi) else ri
                     self.z[i] = zi
-                    self.red[1] += ri * zi
-                    self.red[2] += ri * ri
+                    self.term[i][1] = ri * zi
+                    self.term[i][0] = ri * ri
+            self._sum_terms()  # (inactive: the terms are unchanged, so are r.z and r.r)
+            for _ in range(1):
+                t = self._total()
+                self.red[1] = t[1]
+                self.red[2] = t[0]
 
     @ti.kernel
     def _finish_pressure(self):

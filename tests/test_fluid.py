@@ -89,6 +89,39 @@ def test_pcg_solves_manufactured_poisson_and_error_falls_with_dx():
     assert e2 < 0.5 * e1, (e1, e2)
 
 
+def test_the_pcg_dot_products_are_summed_in_particle_order():
+    """r.r and r.z of the PCG are the sums of the per-particle terms in a fixed order (chunks of
+    RED_CHUNK particles, in particle order, then the chunks in order), bit for bit: a parallel
+    atomic sum adds in the order the threads run, and two runs of the elastic gate drifted apart
+    from the last bit at ~0.05 s to millimetres by 0.1 s."""
+    from taichi_fsi.fluid import RED_CHUNK
+    fs = _tank(32)
+    n = fs.n
+    rng = np.random.default_rng(4)
+    fs._geometry(1e-3)
+    fs._classify_boundary()
+    fs._divergence(1e-3)
+    fs.b.from_numpy(_pad(rng.normal(size=n) * 1e3 * (fs.b.to_numpy()[:n] != 0), fs.b.shape[0]))
+    fs.p.from_numpy(_pad(rng.normal(size=n), fs.p.shape[0]))
+    fs._copy(fs.p, fs.z)
+    fs._apply(0.0)
+    fs._residual0()
+    r, z = fs.r.to_numpy()[:n], fs.z.to_numpy()[:n]
+
+    def ordered(t):
+        total = 0.0
+        for c in range(0, n, RED_CHUNK):
+            part = 0.0
+            for v in t[c:c + RED_CHUNK]:
+                part += float(v)
+            total += part
+        return total
+
+    assert float(fs.red[2]) == ordered(r * r)  # exactly, not approximately
+    assert float(fs.red[1]) == ordered(r * z)
+    assert abs(float(fs.red[2]) - float(np.sum(r * r))) < 1e-12 * float(fs.red[2])
+
+
 def test_matrix_free_operator_is_symmetric_and_positive():
     fs = _tank(16)
     cfg = fs.cfg
