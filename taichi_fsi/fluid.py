@@ -220,6 +220,9 @@ class FluidSolver:
         self.part = ti.Vector.field(2, float, self.n_chunks)  # their chunk sums
         self.stat = ti.field(float, 4)  # 0 u_max, 1 nu_t max, 2 count of non-finite, 3 a_max
         self.bad = ti.field(ti.i32, ())
+        # wall particles behind the first row (all eight lattice neighbours are wall particles), by
+        # wall index (layout id - n_fluid): a fluid particle in one of their cells is through the wall
+        self.wall_inner = ti.field(ti.i32, max(self.n_wall, 1))
         lo, hi = cfg.domain.min, cfg.domain.max
         self.grid = CellGrid(lo, hi, SUPPORT * self.h, n)
         self._probe_cache = {}
@@ -239,6 +242,8 @@ class FluidSolver:
             xs_ = self.solid.X0.to_numpy()[:self.n_solid]
             blk_ = self.solid.block.to_numpy()[:self.n_solid]
         x = np.concatenate([fl.x, wl.x, xs_]).reshape(-1, 2)
+        if wl.n:
+            self.wall_inner.from_numpy(_pad(_inner_lattice_points(wl.x, self.dx), self.wall_inner.shape[0]))
         kind = np.concatenate([np.full(fl.n, int(Kind.FLUID)), np.full(wl.n, int(Kind.WALL)),
                                np.full(self.n_solid, int(Kind.SOLID))]).astype(np.int32)
         blk = np.concatenate([fl.block, wl.block, blk_]).astype(np.int32)
@@ -924,6 +929,43 @@ class FluidSolver:
             dt = min(dt, cfg.time.dt_max)
         return dt
 
+    @ti.func
+    def _pair_in_wall(self, i, j, c: ti.template()):
+        if self.kind[j] == Kind.WALL:
+            d = ti.abs(self.x[i] - self.x[j])
+            if d.norm_sqr() < (0.25 * self.dx) ** 2:  # on top of a wall particle (any row)
+                c += 1
+            elif self.wall_inner[self.oid[j] - self.n_fluid] != 0:
+                if d[0] < 0.5 * self.dx and d[1] < 0.5 * self.dx:  # in inner wall particle j's lattice cell
+                    c += 1
+
+    @ti.kernel
+    def _in_wall(self) -> ti.i32:
+        """Largest layout id of a fluid particle through a wall's first particle row, in the lattice
+        cell of a wall particle behind it, or within dx / 4 of any wall particle (-1: none)."""
+        self.bad[None] = -1
+        for i in range(self.n):
+            if self.kind[i] == Kind.FLUID:
+                c = 0
+                self.grid.for_each_neighbor(i, self.x[i], self._pair_in_wall, c)
+                if c > 0:
+                    ti.atomic_max(self.bad[None], self.oid[i])
+        return self.bad[None]
+
+    def wall_penetration(self):
+        """(layout id, (x, y)) of a fluid particle through a wall's first particle row (in the cell of
+        a wall particle whose eight lattice neighbours are all wall particles, or within dx / 4 of any
+        wall particle), or None. Resting water
+        stays dx from the first row, a corner pressed at 5 g 0.75 dx; the run-up along a wall can
+        brush past the face into the first row's cells, which is not counted. The dam break's impact
+        put one into the floor's second row, and no other check saw it (docs/fluid.md, session 6)."""
+        k = int(self._in_wall()) if self.n else -1
+        if k < 0:
+            return None
+        slot = int(np.flatnonzero(self.oid.to_numpy()[:self.n] == k)[0])
+        x = self.x[slot]
+        return k, (float(x[0]), float(x[1]))
+
     def health(self):
         bad = self._nonfinite()
         if bad >= 0:
@@ -985,6 +1027,19 @@ class FluidSolver:
         self.z.from_numpy(_pad(np.asarray(values, float), self.z.shape[0]))
         self._apply(0.0)
         return self.q.to_numpy()[:self.n]
+
+
+def _inner_lattice_points(x, dx):
+    """1 for each point of x (a lattice of spacing dx, n x 2) whose eight lattice neighbours
+    (+-dx on each axis, and the diagonals: in a concave corner the corner particle has its four
+    axis neighbours in the walls but faces the water diagonally) are points of x too, else 0."""
+    x = np.asarray(x, float)
+    key = np.round((x - x[0]) / dx * 4.0).astype(np.int64)  # a quarter-spacing grid: exact keys
+    have = set(map(tuple, key.tolist()))
+    out = np.zeros(len(key), np.int32)
+    for k, (a, b) in enumerate(key.tolist()):
+        out[k] = int(all((a + 4 * i, b + 4 * j) in have for i in (-1, 0, 1) for j in (-1, 0, 1)))
+    return out
 
 
 def _full_support_weight(h, dx, eta2):

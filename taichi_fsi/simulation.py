@@ -13,6 +13,7 @@ After each step the probes are sampled, stability is checked, and output is writ
 """
 import math
 import time
+import sys
 from collections import defaultdict
 from pathlib import Path
 
@@ -94,6 +95,8 @@ class Simulation:
         self.timers = defaultdict(float)
         self.pcg_iters = []
         self.pcg_not_converged = 0
+        self.warnings = []  # run-time findings that do not stop the run (summary.json `warnings`)
+        self.wall_penetration_checks = 0  # checks that found a fluid particle through a wall's first row
         self.last_dt = None
         self.solid = None
         self.fluid = None
@@ -271,6 +274,20 @@ class Simulation:
             msg = part.health()
             if msg:
                 raise UnstableError(f"{msg} at step {self.steps}, t = {self.t:.6g} s")
+        mode = self.cfg.stability.wall_penetration
+        if self.fluid is not None and mode != "off":
+            hit = self.fluid.wall_penetration()
+            if hit is not None:
+                k, (x, y) = hit
+                msg = (f"fluid particle {k} at ({x:.6g}, {y:.6g}) is through a wall's first particle row "
+                       f"at step {self.steps}, t = {self.t:.6g} s")
+                if mode == "stop":
+                    raise UnstableError(msg)
+                if self.wall_penetration_checks == 0:
+                    self.warnings.append(msg + " (first found; stability.wall_penetration: warn)")
+                    if not self.quiet:
+                        print(f"taichi-fsi: warning: {msg}", file=sys.stderr)
+                self.wall_penetration_checks += 1
 
     # ---- data access (API) ----------------------------------------------------------------------
     def particles(self):
@@ -403,6 +420,7 @@ class Simulation:
                     "max_iters": int(it.max()) if len(it) else 0,
                     "not_converged": self.pcg_not_converged},
             "timers_s": dict(self.timers), "metrics": metrics,
+            "warnings": list(self.warnings), "wall_penetration_checks": self.wall_penetration_checks,
         }
 
     def write_outputs(self, summary):
@@ -418,7 +436,7 @@ class Simulation:
             try:
                 self.renderer.close(self, summary)
             except Exception as e:
-                summary.setdefault("warnings", []).append(f"rendering: {type(e).__name__}: {e}")
+                summary["warnings"].append(f"rendering: {type(e).__name__}: {e}")
         io.write_json(self.out_dir / "summary.json", summary)
 
 
@@ -438,6 +456,7 @@ def save_checkpoint(sim, path):
           "probe_rows": np.asarray(sim._probes.rows, float).reshape(-1, len(sim._probes.columns)),
           "probe_next_t": np.float64(sim._probes._next_t),
           "pcg_iters": np.asarray(sim.pcg_iters, np.int64), "pcg_not_converged": np.int64(sim.pcg_not_converged),
+          "warnings": np.asarray(sim.warnings, dtype=str), "wall_penetration_checks": np.int64(sim.wall_penetration_checks),
           "wall_time": np.float64(sim.wall_time)}
     for name, part in _solvers(sim):
         for k, f in part.state_fields().items():
@@ -458,6 +477,9 @@ def load_checkpoint(sim, path):
     sim._probes._next_t = float(d["probe_next_t"])
     sim.pcg_iters = list(d["pcg_iters"])
     sim.pcg_not_converged = int(d["pcg_not_converged"])
+    if "warnings" in d.files:  # checkpoints from before the wall-penetration check have none
+        sim.warnings = [str(w) for w in d["warnings"]]
+        sim.wall_penetration_checks = int(d["wall_penetration_checks"])
     sim.wall_time = float(d["wall_time"])
     for name, part in _solvers(sim):
         for k, f in part.state_fields().items():

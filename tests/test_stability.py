@@ -48,3 +48,51 @@ def test_cli_exits_nonzero_on_an_unstable_run(tmp_path):
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 3
     assert "unstable" in r.stderr and "time-step violation" in r.stderr
+
+
+TANK = SCENES / "hydrostatic.yaml"
+TANK_COARSE = {"resolution.dx": 0.02, "time.end": 0.2, "shifting.scheme": "none"}
+
+
+def _plant_in_floor(sim, depth):
+    """Move one fluid particle of the bottom row `depth` (in dx) below the floor's face (its first
+    wall row is at -dx/2, the second at -1.5 dx)."""
+    f = sim.fluid
+    x = f.x.to_numpy()
+    kind = f.kind.to_numpy()
+    oid = f.oid.to_numpy()
+    fluid = np.flatnonzero(kind[:f.n] == 0)
+    k = fluid[np.argmin(x[fluid, 1] + 1e-3 * np.abs(x[fluid, 0] - 0.25))]  # bottom row, mid tank
+    x[k, 1] = -depth * f.dx
+    f.x.from_numpy(x)
+    f.xs.from_numpy(x)
+    return int(oid[k])
+
+
+@pytest.mark.parametrize("mode", ["warn", "stop"])
+def test_a_fluid_particle_through_a_wall_row_is_reported_with_particle_and_position(tmp_path, mode):
+    """Nothing else sees it (it never leaves the domain): a still tank has no such particle, nor
+    one moved 0.15 dx past the floor's face (into the first row's cells, where the run-up along a
+    wall brushes); one on top of a first-row particle is found, and one planted 1.2 dx deep, behind
+    the first row, is named (warn: in summary.json,
+    the run goes on; stop: unstable)."""
+    sim = Simulation.from_scene(TANK, overrides={**TANK_COARSE, "stability.wall_penetration": mode},
+                                out_dir=tmp_path, render=False)
+    sim.run(until=0.05)
+    assert sim.wall_penetration_checks == 0 and sim.warnings == []  # resting water: 1 dx from the floor row
+    _plant_in_floor(sim, 0.15)
+    assert sim.fluid.wall_penetration() is None
+    k = _plant_in_floor(sim, 0.45)  # 0.05 dx from the first row's particle: on top of it
+    assert sim.fluid.wall_penetration()[0] == k
+    planted = _plant_in_floor(sim, 1.2)
+    assert sim.fluid.wall_penetration()[0] == planted
+    s = sim.run()
+    if mode == "stop":
+        assert s["status"] == "unstable"
+        assert f"fluid particle {planted} at (" in s["message"] and "through a wall" in s["message"]
+        assert "at step" in s["message"] and "t = " in s["message"]
+    else:
+        assert s["status"] == "ok", s["message"]
+        saved = json.loads((tmp_path / "summary.json").read_text())
+        assert saved["wall_penetration_checks"] >= 1
+        assert len(saved["warnings"]) == 1 and f"fluid particle {planted} at (" in saved["warnings"][0]
