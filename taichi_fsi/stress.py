@@ -2,7 +2,8 @@
 
 Not part of CI's fast path. Each case runs as its own process (bench.run_scene_process); the
 table (``renders/stress/stress.md`` and ``stress.csv``) gives status, the stop message, the
-simulated time reached and the wall time.
+simulated time reached, the wall time, and what a run that went on reported (summary.json
+``warnings``: a fluid particle through a wall, with the count of step checks that found one).
 """
 import csv
 import io
@@ -37,23 +38,32 @@ def run_stress(out=None, only=None, quick=False, log=print):
         row = {"case": name, "scene": scene, "overrides": " ".join(overrides), "end": end,
                "status": s["status"] if s else "error", "sim_time": s["sim_time"] if s else 0.0,
                "wall_s": s["wall_time_s"] if s else 0.0,
-               "message": (s["message"] if s else err) or ""}
+               "message": (s["message"] if s else err) or "",
+               "warnings": _warnings(s)}
         rows.append(row)
         log(f"  {row['status']} at t = {row['sim_time']:.4g} s ({row['wall_s']:.0f} s wall) {row['message']}")
         write_tables(out, rows)
     return rows
 
 
+def _warnings(s):
+    if not s or not s.get("warnings"):
+        return ""
+    n = s.get("wall_penetration_checks", 0)
+    return "; ".join(s["warnings"]) + (f" ({n} step checks found one)" if n else "")
+
+
 def write_tables(out, rows):
-    cols = ["case", "scene", "overrides", "end", "status", "sim_time", "wall_s", "message"]
+    cols = ["case", "scene", "overrides", "end", "status", "sim_time", "wall_s", "message", "warnings"]
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=cols)
     w.writeheader()
     for r in rows:
         w.writerow(r)
     atomic_write_text(Path(out) / "stress.csv", buf.getvalue())
-    md = ["| case | overrides | target end [s] | status | reached [s] | wall [s] | message |", "|---|---|---|---|---|---|---|"]
+    md = ["| case | overrides | target end [s] | status | reached [s] | wall [s] | message | warnings |",
+          "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         md.append(f"| {r['case']} | {r['overrides'] or '-'} | {r['end']:g} | {r['status']} | {r['sim_time']:.4g} | "
-                  f"{r['wall_s']:.0f} | {r['message'].replace('|', '/')} |")
+                  f"{r['wall_s']:.0f} | {r['message'].replace('|', '/')} | {r['warnings'].replace('|', '/') or '-'} |")
     atomic_write_text(Path(out) / "stress.md", "\n".join(md) + "\n")
