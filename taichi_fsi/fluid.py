@@ -524,8 +524,13 @@ class FluidSolver:
                 self.grid.for_each_neighbor(i, self.xs[i], self._pair_visc, acc)
                 self.us[i] = self.v[i] + dt * (acc.v + self.g)
 
-    @ti.kernel
     def _divergence(self, dt: float):
+        """Right-hand side, Jacobi diagonal, and |b|^2 into red[3] (ordered sum)."""
+        self._divergence_rows(dt)
+        self._reduce_into(3, -1)
+
+    @ti.kernel
+    def _divergence_rows(self, dt: float):
         """Right-hand side b = -(rho/dt) div u* (+ Dirichlet values) and the Jacobi diagonal."""
         for i in range(self.n):
             c = self.cls[i]
@@ -571,10 +576,7 @@ class FluidSolver:
                     self.near_fs[i] = 1
                 self.diag[i] = ti.max(acc.diag + extra, 1e-30)
         for i in range(self.n):
-            self.term[i] = ti.Vector([self.b[i] ** 2, 0.0])  # b = 0 off the unknowns
-        self._sum_terms()
-        for _ in range(1):
-            self.red[3] = self._total()[0]
+            self.term[i] = ti.Vector([self.b[i] ** 2, 0.0])  # b = 0 off the unknowns; red[3]: _reduce_into
 
     @ti.func
     def volume(self, j):
@@ -612,8 +614,13 @@ class FluidSolver:
         self.q[i] = acc.s
         return di * acc.s
 
-    @ti.kernel
     def _apply(self, beta: float):
+        """q = A (z + beta d) on the unknowns and red[0] = dn . q (ordered sum)."""
+        self._apply_rows(beta)
+        self._reduce_into(0, -1)
+
+    @ti.kernel
+    def _apply_rows(self, beta: float):
         """dn = z + beta d on unknowns; q = A dn; red[0] = dn . q (matrix-free, eq. [12])."""
         for i in range(self.n):
             if self._unknown(i):
@@ -622,9 +629,6 @@ class FluidSolver:
                 self.dn[i] = 0.0
                 self.q[i] = 0.0
                 self.term[i] = ti.Vector([0.0, 0.0])
-        self._sum_terms()
-        for _ in range(1):
-            self.red[0] = self._total()[0]
 
     @ti.func
     def _sum_terms(self):
@@ -644,7 +648,24 @@ class FluidSolver:
         return t
 
     @ti.kernel
+    def _reduce_into(self, k0: ti.i32, k1: ti.i32):
+        """red[k0], red[k1] = the ordered sums of term[:, 0], term[:, 1] (k < 0: not stored). A kernel of
+        its own for the once-per-solve sums, so that each caller does not compile its own copy."""
+        self._sum_terms()
+        for _ in range(1):
+            t = self._total()
+            if k0 >= 0:
+                self.red[k0] = t[0]
+            if k1 >= 0:
+                self.red[k1] = t[1]
+
     def _residual0(self):
+        """r = b - q, z = M^-1 r; red[1] = r.z, red[2] = r.r (ordered sums)."""
+        self._residual0_rows()
+        self._reduce_into(2, 1)  # the terms are (r.r, r.z), as _cg_block's update loop writes them
+
+    @ti.kernel
+    def _residual0_rows(self):
         """r = b - q (q = A p0), z = M^-1 r; red[1] = r.z, red[2] = r.r."""
         for i in range(self.n):
             if self._unknown(i):
@@ -657,11 +678,6 @@ class FluidSolver:
                 self.r[i] = 0.0
                 self.z[i] = 0.0
                 self.term[i] = ti.Vector([0.0, 0.0])  # stays 0 for the whole solve (the unknowns are fixed)
-        self._sum_terms()
-        for _ in range(1):
-            t = self._total()
-            self.red[1] = t[1]
-            self.red[2] = t[0]
 
     @ti.kernel
     def _cg_block(self, first: ti.i32, tol2: float, max_iter: ti.i32):
