@@ -28,17 +28,20 @@ class ProbeSet:
         for name, p in cfg.probes.items():
             if p.kind == "solid_point":
                 self._solid.append((name, sim.solid.nearest_particle(p.body, p.at)))
-                self.columns += [f"{name}_ux", f"{name}_uy"]
             elif p.kind == "fluid_front":
                 self._front.append((name, p.body))
-                self.columns.append(name)
             elif p.kind == "pressure":
                 self._pressure.append((name, p.at, p.method))
-                self.columns.append(name)
-        for name, p in cfg.probes.items():  # after the pressure columns (sample() appends in this order)
-            if p.kind == "fluid_max_speed":
+            elif p.kind == "fluid_max_speed":
                 self._speed.append(name)
-                self.columns.append(name)
+        # the columns in the order sample() appends the values: by kind, then as the scene lists them
+        # (they were once in the scene's order, so a pressure probe listed before a solid point got the
+        # solid point's column name)
+        for name, _ in self._solid:
+            self.columns += [f"{name}_ux", f"{name}_uy"]
+        self.columns += [name for name, _ in self._front]
+        self.columns += [name for name, _, _ in self._pressure]
+        self.columns += list(self._speed)
         every = cfg.output.probe_every
         self._every = every
         self._next_t = 0.0

@@ -74,3 +74,17 @@ def test_a_stiff_plate_in_a_tank_carries_the_hydrostatic_pressure_on_its_face(so
     p_wall = np.interp(y, w["x"][wall, 1][np.argsort(w["x"][wall, 1])], w["p"][wall][np.argsort(w["x"][wall, 1])])
     assert np.abs(p - p_wall).mean() < 0.03 * 1000 * 9.81 * depth
     assert np.abs(p - 1000 * 9.81 * (depth - y)).max() < 0.08 * 1000 * 9.81 * depth
+
+
+def test_probe_columns_hold_their_own_values_whatever_order_the_scene_lists_them_in():
+    """A pressure probe listed before a solid point: each probes.csv column carries its own probe
+    (the columns once followed the scene's order while the values followed the kinds' order, so the
+    tip's ux column held the water's pressure)."""
+    probes = {"p_mid": {"kind": "pressure", "at": [0.05, 0.06]},
+              "tip": {"kind": "solid_point", "body": "plate", "at": [0.108, 0.06]}}
+    sim = _tank_with_plate(E=2.0e8, end=0.01, probes=probes)
+    sim.run()
+    pr = sim.probes()
+    assert list(pr) == ["t", "tip_ux", "tip_uy", "p_mid"]
+    assert np.abs(pr["tip_ux"]).max() < 1e-4  # a stiff plate at rest: metres, not pascals
+    assert pr["p_mid"][-1] == pytest.approx(1000 * 9.81 * (0.12 - 0.06), rel=0.1)
