@@ -444,11 +444,11 @@ class OutputConfig:
 class StabilityConfig:
     energy_growth: float = opt(10.0, "stop when total energy exceeds this factor times its running maximum scale", "", positive)
     check_every: int = opt(1, "steps between stability checks", "", at_least_one)
-    wall_penetration: str = opt("warn", "a fluid particle through a wall's first particle row (in the lattice cell of a "
-                                "wall particle behind it, one whose eight lattice neighbours are wall particles: nothing "
-                                "pushes it back and no domain check sees it; brushing past the face into the first "
-                                "row's cells, as the run-up along a wall does, is not counted; also counted: within dx / 4 of any wall particle): warn = the first one (particle, position, "
-                                "step, time) goes to summary.json `warnings` and stderr, with the count of checks that "
+    wall_penetration: str = opt("warn", "a fluid particle through a wall's first particle row: in the lattice cell of a "
+                                "wall particle behind it (one whose eight lattice neighbours are wall particles), or within "
+                                "dx / 4 of any wall particle. Nothing pushes it back and no domain check sees it; brushing "
+                                "past the face into the first row's cells, as the run-up along a wall does, is not "
+                                "counted. warn = the first one (particle, position, step, time) goes to summary.json `warnings` and stderr, with the count of checks that "
                                 "found one (`wall_penetration_checks`), and the run goes on; stop = the run stops as "
                                 "unstable; off = not checked", choices=("warn", "stop", "off"))
 

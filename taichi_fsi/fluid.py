@@ -971,9 +971,9 @@ class FluidSolver:
     def wall_penetration(self):
         """(layout id, (x, y)) of a fluid particle through a wall's first particle row (in the cell of
         a wall particle whose eight lattice neighbours are all wall particles, or within dx / 4 of any
-        wall particle), or None. Resting water
-        stays dx from the first row, a corner pressed at 5 g 0.75 dx; the run-up along a wall can
-        brush past the face into the first row's cells, which is not counted. The dam break's impact
+        wall particle), or None. Resting water stays dx from the first row, a corner pressed at 5 g
+        0.75 dx; the run-up along a wall can brush past the face into the first row's cells, which is
+        not counted. The dam break's impact
         put one into the floor's second row, and no other check saw it (docs/fluid.md, session 6)."""
         k = int(self._in_wall()) if self.n else -1
         if k < 0:

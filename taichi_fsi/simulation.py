@@ -12,8 +12,8 @@ After each step the probes are sampled, stability is checked, and output is writ
 ``output.every``. Physics modules never see YAML or CLI flags: they take the SceneConfig.
 """
 import math
-import time
 import sys
+import time
 from collections import defaultdict
 from pathlib import Path
 
