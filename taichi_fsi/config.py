@@ -451,6 +451,19 @@ class StabilityConfig:
                                 "counted. warn = the first one (particle, position, step, time) goes to summary.json `warnings` and stderr, with the count of checks that "
                                 "found one (`wall_penetration_checks`), and the run goes on; stop = the run stops as "
                                 "unstable; off = not checked", choices=("warn", "stop", "off"))
+    particle_energy: str = opt("warn", "a fluid particle whose specific mechanical energy 0.5 v^2 - g . x (v the speed, potential from "
+                               "the lowest fluid particle at the start) exceeds particle_energy_factor times the largest "
+                               "at the start (a solid particle's initial 0.5 v^2 counts too): one particle is a "
+                               "negligible share of the total, so energy_growth cannot see it. warn = the first one "
+                               "(particle, position, speed, step, time) goes to summary.json `warnings` and stderr, with "
+                               "the count of checks that found one (`particle_energy_checks`; "
+                               "`particle_energy_max_ratio` is the largest ratio seen either way), and the run goes on; "
+                               "stop = the run stops as unstable; off = not checked. Skipped when the start has no "
+                               "energy to scale by (no gravity, nothing moving)", choices=("warn", "stop", "off"))
+    particle_energy_factor: float = opt(25.0, "the bound of particle_energy, in units of the start's largest specific "
+                                        "energy. The dam break's run-up jet peaks at 6.2 (a particle at 5.4 m/s); in a "
+                                        "dam break started 0.001 dx off the lattice, an impact pressure spike of 0.64 MPa "
+                                        "shot one at 24.6 m/s (107; docs/fluid.md, session 8)", "", positive)
 
 
 @dataclass(frozen=True)
@@ -839,6 +852,7 @@ def scene_keys_markdown() -> str:
                 inner = [a for a in typing.get_args(tp) if a is not type(None)][0]
             if getattr(inner, "_one_of", False):
                 doc += " — *one of*"
+            doc = doc.replace("|", "\\|")  # a |r| in the text would end the table cell
             lines.append(f"| `{key}` | {_type_name(tp)} | {default} | {f.metadata.get('unit', '')} | {doc} |")
             if typing.get_origin(inner) is dict:
                 sub = typing.get_args(inner)[1]

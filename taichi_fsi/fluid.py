@@ -220,6 +220,7 @@ class FluidSolver:
         self.part = ti.Vector.field(2, float, self.n_chunks)  # their chunk sums
         self.stat = ti.field(float, 4)  # 0 u_max, 1 nu_t max, 2 count of non-finite, 3 a_max
         self.bad = ti.field(ti.i32, ())
+        self.e_max = ti.field(float, ())  # largest specific mechanical energy (max_specific_energy)
         # wall particles behind the first row (all eight lattice neighbours are wall particles), by
         # wall index (layout id - n_fluid): a fluid particle in one of their cells is through the wall
         self.wall_inner = ti.field(ti.i32, max(self.n_wall, 1))
@@ -981,6 +982,38 @@ class FluidSolver:
         slot = int(np.flatnonzero(self.oid.to_numpy()[:self.n] == k)[0])
         x = self.x[slot]
         return k, (float(x[0]), float(x[1]))
+
+    @ti.kernel
+    def _max_energy(self, phi0: float) -> float:
+        """Largest 0.5 |v|^2 - g . x - phi0 over the fluid particles [J/kg]."""
+        self.e_max[None] = -1e300
+        for i in range(self.n):
+            if self.kind[i] == Kind.FLUID:
+                ti.atomic_max(self.e_max[None], 0.5 * self.v[i].norm_sqr() - self.g.dot(self.x[i]) - phi0)
+        return self.e_max[None]
+
+    @ti.kernel
+    def _energy_above(self, phi0: float, e: float) -> ti.i32:
+        """Largest layout id of a fluid particle whose specific energy is at least e (-1: none)."""
+        self.bad[None] = -1
+        for i in range(self.n):
+            if self.kind[i] == Kind.FLUID:
+                if 0.5 * self.v[i].norm_sqr() - self.g.dot(self.x[i]) - phi0 >= e:
+                    ti.atomic_max(self.bad[None], self.oid[i])
+        return self.bad[None]
+
+    def max_specific_energy(self, phi0: float) -> float:
+        """Largest specific mechanical energy e = 0.5 |v|^2 - g . x - phi0 of a fluid particle [J/kg]
+        (phi0: the potential reference; -inf without fluid particles). One reduction: cheap enough
+        for every step."""
+        return float(self._max_energy(phi0)) if self.n_fluid else float("-inf")
+
+    def particle_with_energy(self, phi0: float, e: float):
+        """(layout id, (x, y), |v|) of a fluid particle with specific energy >= e (the largest id)."""
+        k = int(self._energy_above(phi0, e))
+        slot = int(np.flatnonzero(self.oid.to_numpy()[:self.n] == k)[0])
+        x, v = self.x[slot], self.v[slot]
+        return k, (float(x[0]), float(x[1])), float(np.hypot(v[0], v[1]))
 
     def health(self):
         bad = self._nonfinite()

@@ -109,6 +109,9 @@ class Simulation:
         self._probes = ProbeSet(cfg, self)
         self._energy_budget = None
         self._y_ref = None
+        self.particle_energy_checks = 0  # checks that found a fluid particle over the particle-energy bound
+        self.particle_energy_max_ratio = 0.0  # largest specific energy seen / the start's largest
+        self._e_ref = self._particle_energy_reference()
         self._started = False
         self.wall_time = 0.0
         self._next_probe_t = 0.0
@@ -267,6 +270,55 @@ class Simulation:
             e["potential"] += float(np.sum(-m * (f["x"] - self._y_ref) @ g))
         return e
 
+    def _particle_energy_reference(self):
+        """(phi0, e0) for the particle-energy check, from the scene's initial state (so a resumed run
+        has the same): phi0 the lowest potential -g . x of a fluid particle, e0 the largest specific
+        energy 0.5 |v|^2 - g . x - phi0 of a fluid particle or 0.5 |v|^2 of a solid one. None
+        without fluid or when e0 = 0 (no gravity, nothing moving: nothing to scale by)."""
+        if self.fluid is None or self.fluid.n_fluid == 0 or self.cfg.stability.particle_energy == "off":
+            return None
+        f = self.fluid.snapshot()["fluid"]
+        g = np.asarray(self.cfg.gravity, float)
+        phi = -f["x"] @ g
+        phi0 = float(phi.min())
+        e0 = float(np.max(0.5 * np.sum(f["v"] ** 2, axis=1) + phi - phi0))
+        if self.solid is not None:
+            v = self.solid.snapshot()["v"]
+            if len(v):
+                e0 = max(e0, float(np.max(0.5 * np.sum(v ** 2, axis=1))))
+        return (phi0, e0) if e0 > 0.0 else None
+
+    def _check_particle_energy(self):
+        """A fluid particle with more than particle_energy_factor times the start's largest specific
+        mechanical energy: garbage that the whole-run energy check cannot see (one particle carries
+        a negligible share of the total)."""
+        st = self.cfg.stability
+        if self._e_ref is None:
+            return
+        phi0, e0 = self._e_ref
+        e = self.fluid.max_specific_energy(phi0)
+        ratio = e / e0
+        self.particle_energy_max_ratio = max(self.particle_energy_max_ratio, ratio)
+        if ratio <= st.particle_energy_factor:
+            return
+        k, (x, y), speed = self.fluid.particle_with_energy(phi0, e)
+        msg = (f"fluid particle {k} at ({x:.6g}, {y:.6g}) has a specific energy of {e:.3g} J/kg (speed {speed:.3g} m/s), "
+               f"{ratio:.3g} x the largest at the start ({e0:.3g} J/kg; stability.particle_energy_factor = "
+               f"{st.particle_energy_factor:g}) at step {self.steps}, t = {self.t:.6g} s")
+        self._finding("particle_energy", msg)
+
+    def _finding(self, check, msg):
+        """What a warn | stop check found: stop raises; warn keeps the first message in `warnings` (and
+        stderr) and counts the checks that found one (`<check>_checks`)."""
+        if getattr(self.cfg.stability, check) == "stop":
+            raise UnstableError(msg)
+        n = getattr(self, f"{check}_checks")
+        if n == 0:
+            self.warnings.append(msg + f" (first found; stability.{check}: warn)")
+            if not self.quiet:
+                print(f"taichi-fsi: warning: {msg}", file=sys.stderr)
+        setattr(self, f"{check}_checks", n + 1)
+
     def _check_health(self):
         for part in (self.fluid, self.solid):
             if part is None:
@@ -279,15 +331,10 @@ class Simulation:
             hit = self.fluid.wall_penetration()
             if hit is not None:
                 k, (x, y) = hit
-                msg = (f"fluid particle {k} at ({x:.6g}, {y:.6g}) is through a wall's first particle row "
-                       f"at step {self.steps}, t = {self.t:.6g} s")
-                if mode == "stop":
-                    raise UnstableError(msg)
-                if self.wall_penetration_checks == 0:
-                    self.warnings.append(msg + " (first found; stability.wall_penetration: warn)")
-                    if not self.quiet:
-                        print(f"taichi-fsi: warning: {msg}", file=sys.stderr)
-                self.wall_penetration_checks += 1
+                self._finding("wall_penetration", f"fluid particle {k} at ({x:.6g}, {y:.6g}) is through a wall's "
+                              f"first particle row at step {self.steps}, t = {self.t:.6g} s")
+        if self.fluid is not None:
+            self._check_particle_energy()
 
     # ---- data access (API) ----------------------------------------------------------------------
     def particles(self):
@@ -421,6 +468,8 @@ class Simulation:
                     "not_converged": self.pcg_not_converged},
             "timers_s": dict(self.timers), "metrics": metrics,
             "warnings": list(self.warnings), "wall_penetration_checks": self.wall_penetration_checks,
+            "particle_energy_checks": self.particle_energy_checks,
+            "particle_energy_max_ratio": self.particle_energy_max_ratio,
         }
 
     def write_outputs(self, summary):
@@ -457,6 +506,11 @@ def save_checkpoint(sim, path):
           "probe_next_t": np.float64(sim._probes._next_t),
           "pcg_iters": np.asarray(sim.pcg_iters, np.int64), "pcg_not_converged": np.int64(sim.pcg_not_converged),
           "warnings": np.asarray(sim.warnings, dtype=str), "wall_penetration_checks": np.int64(sim.wall_penetration_checks),
+          "particle_energy_checks": np.int64(sim.particle_energy_checks),
+          "particle_energy_max_ratio": np.float64(sim.particle_energy_max_ratio),
+          # the runaway-energy check's budget, set at its first check (a resumed run must not re-set it)
+          "energy_budget": np.float64(np.nan if sim._energy_budget is None else sim._energy_budget),
+          "y_ref": np.asarray(np.full(2, np.nan) if sim._y_ref is None else sim._y_ref, float),
           "wall_time": np.float64(sim.wall_time)}
     for name, part in _solvers(sim):
         for k, f in part.state_fields().items():
@@ -480,6 +534,13 @@ def load_checkpoint(sim, path):
     if "warnings" in d.files:  # checkpoints from before the wall-penetration check have none
         sim.warnings = [str(w) for w in d["warnings"]]
         sim.wall_penetration_checks = int(d["wall_penetration_checks"])
+    if "energy_budget" in d.files:  # checkpoints from before session 8 have none (the budget was then re-set)
+        sim.particle_energy_checks = int(d["particle_energy_checks"])
+        sim.particle_energy_max_ratio = float(d["particle_energy_max_ratio"])
+        b = float(d["energy_budget"])
+        sim._energy_budget = None if np.isnan(b) else b
+        y = np.asarray(d["y_ref"], float)
+        sim._y_ref = None if np.isnan(y).any() else y
     sim.wall_time = float(d["wall_time"])
     for name, part in _solvers(sim):
         for k, f in part.state_fields().items():

@@ -3,7 +3,12 @@
 Not part of CI's fast path. Each case runs as its own process (bench.run_scene_process); the
 table (``renders/stress/stress.md`` and ``stress.csv``) gives status, the stop message, the
 simulated time reached, the wall time, and what a run that went on reported (summary.json
-``warnings``: a fluid particle through a wall, with the count of step checks that found one).
+``warnings``: a fluid particle through a wall or one shot off with garbage energy, with the count
+of step checks that found one), and the largest particle-energy ratio seen.
+
+The ``dam_break_jitter<seed>`` cases start the scene's dam break 0.001 dx off its lattice (seeds
+1-4): the violent phase after the far-wall impact is chaotic, so one run holding to 1 s says little;
+four nearly identical starts show how often it holds (docs/fluid.md, session 8).
 """
 import csv
 import io
@@ -18,7 +23,8 @@ CASES = [
     ("dam_break_shift_paper", "dam_break", ["shifting.scheme=paper"], 1.0),
     ("dam_break_shift_fickian", "dam_break", ["shifting.scheme=fickian"], 1.0),
     ("dam_break_shift_none_clip", "dam_break", ["shifting.scheme=none", "fluid_solver.negative_pressure=clip"], 1.0),
-] + [(f"gate_E{e}MPa", "dam_break_elastic_gate", [f"solids.gate.material.youngs_modulus={e}e6"], 0.4)
+] + [(f"dam_break_jitter{k}", "dam_break", ["fluids.water.jitter=0.001", f"fluids.water.jitter_seed={k}"], 1.0)
+     for k in (1, 2, 3, 4)] + [(f"gate_E{e}MPa", "dam_break_elastic_gate", [f"solids.gate.material.youngs_modulus={e}e6"], 0.4)
      for e in (1, 4, 12, 25, 50)] + [
     ("gate_E4MPa_clip", "dam_break_elastic_gate", ["solids.gate.material.youngs_modulus=4e6",
                                                    "fluid_solver.negative_pressure=clip"], 0.4),
@@ -39,7 +45,8 @@ def run_stress(out=None, only=None, quick=False, log=print):
                "status": s["status"] if s else "error", "sim_time": s["sim_time"] if s else 0.0,
                "wall_s": s["wall_time_s"] if s else 0.0,
                "message": (s["message"] if s else err) or "",
-               "warnings": _warnings(s)}
+               "warnings": _warnings(s),
+               "energy_ratio": s.get("particle_energy_max_ratio", float("nan")) if s else float("nan")}
         rows.append(row)
         log(f"  {row['status']} at t = {row['sim_time']:.4g} s ({row['wall_s']:.0f} s wall) {row['message']}")
         write_tables(out, rows)
@@ -49,21 +56,26 @@ def run_stress(out=None, only=None, quick=False, log=print):
 def _warnings(s):
     if not s or not s.get("warnings"):
         return ""
-    n = s.get("wall_penetration_checks", 0)
-    return "; ".join(s["warnings"]) + (f" ({n} step checks found one)" if n else "")
+    out = []
+    for w in s["warnings"]:
+        n = s.get("particle_energy_checks", 0) if "specific energy" in w else s.get("wall_penetration_checks", 0)
+        out.append(w + (f" ({n} step checks found one)" if n else ""))
+    return "; ".join(out)
 
 
 def write_tables(out, rows):
-    cols = ["case", "scene", "overrides", "end", "status", "sim_time", "wall_s", "message", "warnings"]
+    cols = ["case", "scene", "overrides", "end", "status", "sim_time", "wall_s", "message", "warnings", "energy_ratio"]
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=cols)
     w.writeheader()
     for r in rows:
         w.writerow(r)
     atomic_write_text(Path(out) / "stress.csv", buf.getvalue())
-    md = ["| case | overrides | target end [s] | status | reached [s] | wall [s] | message | warnings |",
-          "|---|---|---|---|---|---|---|---|"]
+    md = ["| case | overrides | target end [s] | status | reached [s] | wall [s] | message | warnings | "
+          "largest particle energy / start's |",
+          "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         md.append(f"| {r['case']} | {r['overrides'] or '-'} | {r['end']:g} | {r['status']} | {r['sim_time']:.4g} | "
-                  f"{r['wall_s']:.0f} | {r['message'].replace('|', '/')} | {r['warnings'].replace('|', '/') or '-'} |")
+                  f"{r['wall_s']:.0f} | {r['message'].replace('|', '/')} | {r['warnings'].replace('|', '/') or '-'} | "
+                  f"{r.get('energy_ratio', float('nan')):.3g} |")
     atomic_write_text(Path(out) / "stress.md", "\n".join(md) + "\n")

@@ -59,6 +59,8 @@ def test_checkpoint_and_resume_give_the_result_of_an_unbroken_run(tmp_path):
     np.testing.assert_allclose(b["t"], a["t"], rtol=0, atol=1e-12)
     np.testing.assert_allclose(b["tip_uy"], a["tip_uy"], rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(resumed.particles()["solid"]["x"], full.particles()["solid"]["x"], atol=1e-12)
+    # the runaway-energy check's budget is the unbroken run's, not re-set from the state at the resume
+    assert resumed._energy_budget == full._energy_budget
 
 
 def test_sweep_runs_each_point_and_a_failing_point_is_a_row(tmp_path):

@@ -96,3 +96,40 @@ def test_a_fluid_particle_through_a_wall_row_is_reported_with_particle_and_posit
         saved = json.loads((tmp_path / "summary.json").read_text())
         assert saved["wall_penetration_checks"] >= 1
         assert len(saved["warnings"]) == 1 and f"fluid particle {planted} at (" in saved["warnings"][0]
+
+
+def _kick_surface_particle(sim, vy):
+    """Give the top-row fluid particle nearest mid-tank an upward velocity vy (a free-surface particle:
+    P = 0, so the projection leaves the kick alone)."""
+    f = sim.fluid
+    x, v = f.x.to_numpy(), f.v.to_numpy()
+    fluid = np.flatnonzero(f.kind.to_numpy()[:f.n] == 0)
+    k = fluid[np.argmax(x[fluid, 1] - 1e-3 * np.abs(x[fluid, 0] - 0.25))]
+    v[k] = [0.0, vy]
+    f.v.from_numpy(v)
+    return int(f.oid.to_numpy()[k])
+
+
+@pytest.mark.parametrize("mode", ["warn", "stop"])
+def test_a_fluid_particle_shot_off_with_garbage_energy_is_reported_with_particle_and_speed(tmp_path, mode):
+    """The whole-run energy check cannot see one particle. The still tank's largest specific energy at
+    the start is g (H - dx) = 2.75 J/kg; a surface particle kicked up at 5 m/s (about 5 x that) is left
+    alone, one at 20 m/s (about 73 x, over the default bound of 25) is named with its position and
+    speed (warn: in the summary, the run goes on; stop: unstable)."""
+    from taichi_fsi.simulation import UnstableError
+    sim = Simulation.from_scene(TANK, overrides={**TANK_COARSE, "stability.particle_energy": mode},
+                                out_dir=tmp_path, render=False)
+    sim.run(until=0.02)
+    assert sim.particle_energy_checks == 0 and sim.warnings == []
+    assert 0.9 < sim.particle_energy_max_ratio < 1.1  # still water: the start's own largest
+    _kick_surface_particle(sim, 5.0)
+    sim.step()
+    assert sim.particle_energy_checks == 0 and 3.0 < sim.particle_energy_max_ratio < 10.0
+    k = _kick_surface_particle(sim, 20.0)
+    if mode == "stop":
+        with pytest.raises(UnstableError, match=rf"fluid particle {k} at \(.*speed 2\d\.?\d* m/s.*at step"):
+            sim.step()
+    else:
+        sim.step()
+        assert sim.particle_energy_checks == 1 and sim.particle_energy_max_ratio > 50
+        assert len(sim.warnings) == 1 and f"fluid particle {k} at (" in sim.warnings[0]
