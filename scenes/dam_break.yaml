@@ -17,6 +17,10 @@ walls:
     open_top: true
 fluid_solver:
   pcg: {tol: 1.0e-4, max_iter: 300}
+  # Skillen's row blend (continuous as a particle crosses div r = 1.4): started 0.001 dx off the lattice, 8
+  # draws, with `scale` 3 stopped before 0.6 s (2 blew up at the impact, p_wall 1e11 Pa) and 5 shot particles
+  # off at 13-26 m/s; with `row` 7 reach 0.6 s and none does (docs/fluid.md, session 8)
+  free_surface: {blend: row}
 shifting: {scheme: paper}            # without shifting the toe clumps against the floor and the run blows up at the far-wall impact (docs/fluid.md)
 probes:
   front: {kind: fluid_front, body: water}

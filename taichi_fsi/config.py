@@ -279,9 +279,11 @@ class FreeSurfaceConfig:
                      "multiply their pressure by alpha; the default, with which the coupled benchmarks were measured) "
                      "or row (Skillen's row blend alpha * Poisson row + (1 - alpha) * (P = 0 row), METHOD.md's 'row "
                      "times alpha' kept SPD: an extra diagonal (1 - alpha) / alpha, so P goes to 0 continuously as a "
-                     "particle nears the surface class; scale jumps there by ~14 % under the particle. No scene uses "
-                     "row: it removes the class-flip spikes and saves ~1/6 of the PCG iterations, but gave a 5 s "
-                     "transient in the still tank and a 451 kPa impact sample in the dam break, docs/fluid.md)",
+                     "particle nears the surface class; scale jumps there by ~14 % under the particle. The dam break "
+                     "uses row (started 0.001 dx off its lattice, 7 of 8 runs reached 0.6 s with it, 5 of 8 with "
+                     "scale, 2 of which blew up at the impact); the other scenes keep scale (the still tank had a "
+                     "5 s transient with row, the baffle's first peak left the published spread by 0.2 mm; "
+                     "docs/fluid.md sessions 5 and 8)",
                      choices=("scale", "row"))
     ghost_extension: bool = opt(True, "PPE rows next to free-surface particles get the missing kernel support as ghost "
                                 "neighbours holding the linear extension through P = 0 (an extra SPD diagonal 2 (w_full - w_a)); "
