@@ -979,9 +979,8 @@ class FluidSolver:
         k = int(self._in_wall()) if self.n else -1
         if k < 0:
             return None
-        slot = int(np.flatnonzero(self.oid.to_numpy()[:self.n] == k)[0])
-        x = self.x[slot]
-        return k, (float(x[0]), float(x[1]))
+        x, _ = self._state_of(k)
+        return k, x
 
     @ti.kernel
     def _max_energy(self, phi0: float) -> float:
@@ -1011,9 +1010,14 @@ class FluidSolver:
     def particle_with_energy(self, phi0: float, e: float):
         """(layout id, (x, y), |v|) of a fluid particle with specific energy >= e (the largest id)."""
         k = int(self._energy_above(phi0, e))
+        x, v = self._state_of(k)
+        return k, x, float(np.hypot(*v))
+
+    def _state_of(self, k):
+        """((x, y), (vx, vy)) of the particle with layout id k (particles sit in cell order)."""
         slot = int(np.flatnonzero(self.oid.to_numpy()[:self.n] == k)[0])
         x, v = self.x[slot], self.v[slot]
-        return k, (float(x[0]), float(x[1])), float(np.hypot(v[0], v[1]))
+        return (float(x[0]), float(x[1])), (float(v[0]), float(v[1]))
 
     def health(self):
         bad = self._nonfinite()

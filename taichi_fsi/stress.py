@@ -57,8 +57,8 @@ def _warnings(s):
     if not s or not s.get("warnings"):
         return ""
     out = []
-    for w in s["warnings"]:
-        n = s.get("particle_energy_checks", 0) if "specific energy" in w else s.get("wall_penetration_checks", 0)
+    for w in s["warnings"]:  # each check's first finding ends with its tag, "(first found; stability.<check>: warn)"
+        n = next((s.get(f"{c}_checks", 0) for c in ("wall_penetration", "particle_energy") if f"stability.{c}:" in w), 0)
         out.append(w + (f" ({n} step checks found one)" if n else ""))
     return "; ".join(out)
 
