@@ -23,4 +23,9 @@ probes:
   p2: {kind: pressure, at: [1.61, 0.015]}
   p3: {kind: pressure, at: [1.61, 0.030]}
   p4: {kind: pressure, at: [1.61, 0.080]}
+  # wave gauges of Lobovsky's Fig. 16 (x from the left wall; heights above the floor)
+  H1: {kind: water_level, at: [0.3, 0.0]}
+  H2: {kind: water_level, at: [0.865, 0.0]}
+  H3: {kind: water_level, at: [1.114, 0.0]}
+  H4: {kind: water_level, at: [1.3625, 0.0]}
 output: {every: 0.02, frames: false, video: false, snapshots: [0.5, 0.8]}

@@ -398,7 +398,7 @@ class CouplingConfig:
                             "m_a/m_s > 1 needs omega < 4/(2 + m_a/m_s))", "", cfl_range)
 
 
-PROBE_KINDS = ("solid_point", "fluid_front", "pressure", "fluid_max_speed")
+PROBE_KINDS = ("solid_point", "fluid_front", "pressure", "fluid_max_speed", "water_level")
 PRESSURE_PROBE_METHODS = ("shepard", "wall_extrapolated")  # FluidSolver.pressure_at codes 0, 1
 
 
@@ -406,9 +406,11 @@ PRESSURE_PROBE_METHODS = ("shepard", "wall_extrapolated")  # FluidSolver.pressur
 class Probe:
     kind: str = req("solid_point (columns <name>_ux, <name>_uy), fluid_front (largest fluid x: <name>), "
                     "pressure (kernel-interpolated fluid pressure at `at`: <name>), fluid_max_speed (largest fluid particle "
-                    "speed of the last step: <name>)", choices=PROBE_KINDS)
+                    "speed of the last step: <name>), water_level (height of the water column standing at x = at[0] "
+                    "above at[1], a wave gauge: <name>)", choices=PROBE_KINDS)
     body: Optional[str] = opt(None, "solid_point: the solid block; fluid_front: the fluid block (default all fluid)")
-    at: Optional[Vec2] = opt(None, "solid_point: reference position (nearest particle is used); pressure: sample point", "m")
+    at: Optional[Vec2] = opt(None, "solid_point: reference position (nearest particle is used); pressure: sample point; "
+                             "water_level: (gauge x, the height it measures from, e.g. the floor)", "m")
     method: str = opt("shepard", "pressure: shepard (kernel sum over fluid and in-solve boundary particles, Shepard-"
                       "normalised) or wall_extrapolated (fluid particles only, each value carried hydrostatically to "
                       "the point, P_f + rho g . (x - x_f), as Adami et al. 2012 set wall pressures: for a sensor on a "
@@ -416,7 +418,7 @@ class Probe:
                       choices=PRESSURE_PROBE_METHODS)
 
     def validate(self, path):
-        if self.kind in ("solid_point", "pressure") and self.at is None:
+        if self.kind in ("solid_point", "pressure", "water_level") and self.at is None:
             raise SceneError(f"{path}.at: required for a {self.kind} probe")
         if self.kind == "solid_point" and self.body is None:
             raise SceneError(f"{path}.body: required for a solid_point probe")
@@ -807,6 +809,11 @@ def _cross_check(cfg: SceneConfig):
                 raise SceneError(f"{path}: a fluid_max_speed probe needs a fluid block")
             if p.body is not None or p.at is not None:
                 raise SceneError(f"{path}: a fluid_max_speed probe takes no body and no at")
+        elif p.kind == "water_level":
+            if not cfg.fluids:
+                raise SceneError(f"{path}: a water_level probe needs a fluid block")
+            if p.body is not None:
+                raise SceneError(f"{path}.body: a water_level probe takes no body")
     if cfg.time.dt is not None and cfg.time.dt > cfg.time.end:
         raise SceneError(f"time.dt = {cfg.time.dt}: must not exceed time.end = {cfg.time.end}")
 

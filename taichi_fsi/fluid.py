@@ -1055,6 +1055,27 @@ class FluidSolver:
         floor = np.where(codes == 1, 0.1, 0.5)
         return fo.to_numpy() / np.maximum(fw.to_numpy(), floor)
 
+    def water_level(self, gauges, gap=2.5) -> np.ndarray:
+        """Wave gauges: for each (x0, base), the height above base of the water column standing at x0.
+        The fluid particles within dx of x = x0, taken upwards from the lowest: the column ends at the
+        first vertical gap wider than ``gap`` dx (spray above it and drops falling through the air are
+        not water at the gauge), and its top is the last particle's centre + dx / 2 (the particle's own
+        half spacing: a resting block of height H reads H). 0 where no water stands at x0 (the lowest
+        particle more than ``gap`` dx above base)."""
+        g = np.asarray(gauges, float).reshape(-1, 2)
+        x = self.x.to_numpy()[:self.n]
+        xf = x[self.kind.to_numpy()[:self.n] == int(Kind.FLUID)]
+        out = np.zeros(len(g))
+        for k, (x0, base) in enumerate(g):  # a few gauges; the particles are numpy arrays
+            ys = np.sort(xf[np.abs(xf[:, 0] - x0) < self.dx, 1])
+            ys = ys[ys >= base - 0.5 * self.dx]
+            if len(ys) == 0 or ys[0] - base > gap * self.dx:
+                continue
+            breaks = np.flatnonzero(np.diff(ys) > gap * self.dx)
+            top = ys[breaks[0]] if len(breaks) else ys[-1]
+            out[k] = max(top + 0.5 * self.dx - base, 0.0)
+        return out
+
     def _ordered(self):
         oid = self.oid.to_numpy()[:self.n]
         inv = np.empty(self.n, np.int64)

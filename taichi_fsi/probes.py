@@ -9,6 +9,8 @@ Kinds (config.PROBE_KINDS):
   particles only, carried hydrostatically to the point: a sensor on a wall face), see
   ``FluidSolver.pressure_at``.
 - ``fluid_max_speed``: the largest fluid particle speed of the last step; column ``<name>``.
+- ``water_level``: a wave gauge, the height above ``at[1]`` of the water column standing at
+  x = ``at[0]`` (``FluidSolver.water_level``); column ``<name>``.
 
 Probes read from the solvers' query methods only; they never reach into kernels.
 """
@@ -25,6 +27,7 @@ class ProbeSet:
         self._front = []  # (name, block or None)
         self._pressure = []  # (name, point)
         self._speed = []  # names
+        self._level = []  # (name, (x, base))
         for name, p in cfg.probes.items():
             if p.kind == "solid_point":
                 self._solid.append((name, sim.solid.nearest_particle(p.body, p.at)))
@@ -34,6 +37,8 @@ class ProbeSet:
                 self._pressure.append((name, p.at, p.method))
             elif p.kind == "fluid_max_speed":
                 self._speed.append(name)
+            elif p.kind == "water_level":
+                self._level.append((name, p.at))
         # the columns in the order sample() appends the values: by kind, then as the scene lists them
         # (they were once in the scene's order, so a pressure probe listed before a solid point got the
         # solid point's column name)
@@ -42,6 +47,7 @@ class ProbeSet:
         self.columns += [name for name, _ in self._front]
         self.columns += [name for name, _, _ in self._pressure]
         self.columns += list(self._speed)
+        self.columns += [name for name, _ in self._level]
         every = cfg.output.probe_every
         self._every = every
         self._next_t = 0.0
@@ -63,6 +69,8 @@ class ProbeSet:
         if len(self._points):
             row += list(self.sim.fluid.pressure_at(self._points, self._methods))
         row += [self.sim.fluid.u_max for _ in self._speed]
+        if self._level:
+            row += list(self.sim.fluid.water_level([a for _, a in self._level]))
         self.rows.append(row)
 
     def table(self):

@@ -46,6 +46,8 @@ def test_set_parses_values_as_yaml():
     ("time.cfl=1.5", ["time.cfl", "(0, 1]"]),
     ("time.cfl=0", ["time.cfl", "(0, 1]"]),
     ("probes.tip.body=plat", ["probes.tip.body", "plat", "names no solid"]),
+    ("probes.gauge={kind: water_level, at: [0.1, 0.0]}", ["probes.gauge", "water_level", "needs a fluid block"]),
+    ("probes.gauge={kind: water_level}", ["probes.gauge.at", "required"]),
     ("solids.plate.shape.box.max=[0.35,0.01]", ["solids.plate", "outside the domain"]),
     ("gravity=[0, 1, 2]", ["gravity", "2 numbers"]),
     ("output.field=colour", ["output.field", "one of"]),

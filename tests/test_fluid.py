@@ -333,3 +333,25 @@ def test_the_row_blend_is_continuous_where_a_particle_crosses_the_surface_thresh
         assert jump < 2.0 * np.max(others), (jump, others)
     else:
         assert jump > 5.0 * np.max(others), (jump, others)
+
+
+def test_a_water_level_gauge_reads_the_column_under_it_not_the_spray_above_it():
+    """probes of kind water_level (FluidSolver.water_level): on the resting 16 x 16 block of unit height the
+    gauge at x = 0.5 reads 1 (the top particle's centre + dx / 2), 0.75 above a base at 0.25, and 0 where
+    no water stands; lifting the top particle of both columns beside the gauge 3 dx into the air
+    (a drop above a gap) lowers the reading by exactly dx: the drop is not water at the gauge."""
+    fs = _tank(16)
+    dx = fs.cfg.dx
+    oid = fs.oid.to_numpy()[:fs.n]
+    x = fs.x.to_numpy()
+    lattice = fluid_layout(fs.cfg).x
+    fluid = np.flatnonzero(oid < fs.n_fluid)
+    x[fluid] = lattice[oid[fluid]]
+    fs.x.from_numpy(x)
+    gauges = [[0.5, 0.0], [0.5, 0.25], [1.1, 0.0]]
+    assert np.allclose(fs.water_level(gauges), [1.0, 0.75, 0.0], atol=1e-12)
+    top = fluid[(np.abs(x[fluid, 0] - 0.5) < dx) & (x[fluid, 1] > 1.0 - dx)]
+    assert len(top) == 2
+    x[top, 1] += 3 * dx
+    fs.x.from_numpy(x)
+    assert np.allclose(fs.water_level(gauges), [1.0 - dx, 0.75 - dx, 0.0], atol=1e-12)

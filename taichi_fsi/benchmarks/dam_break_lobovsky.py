@@ -9,6 +9,13 @@ Metrics, per sensor k where data exist:
   same on the measurement, ``impact_T_error_p<k>`` their difference (target |.| < 0.1 at sensor 1);
 - ``level_p<k>``: mean over T in ``LEVEL_WINDOW`` (the quasi-static level after the impact),
   ``level_ref_p<k>``, ``level_error_p<k>`` relative (target < 15 % at sensor 1).
+
+Water levels (wave gauges H1..H4 at x = 0.3, 0.865, 1.114, 1.3625 m from the left wall, Lobovsky's
+Fig. 16; probes of kind ``water_level`` named ``H1``..``H4``), h / H against T: ``water_level_rms_H<k>``,
+the RMS of h / H minus the measurement over the simulated T up to ``LEVEL_RMS_T_MAX`` (before the
+backward-breaking wave reaches the gauges near the wall), and ``water_level_mean_H<k>`` /
+``water_level_mean_ref_H<k>`` over ``LEVEL_WINDOW`` (where the wall pressures are judged: is the water
+there, and is it the pressure that is off).
 """
 import numpy as np
 
@@ -18,6 +25,16 @@ SENSORS = {"p1": 1, "p2": 2, "p3": 3, "p4": 4}
 IMPACT_LEVEL = 0.1
 LEVEL_WINDOW = (3.5, 5.5)
 FOLDER = "dam_break_2d"
+GAUGES = ("H1", "H2", "H3", "H4")
+LEVEL_RMS_T_MAX = 5.5
+
+
+def level_ref(name):
+    """(T, h / H) of the measured water level at gauge ``name`` (H1..H4), or None."""
+    for f in listing(FOLDER):
+        if f.startswith(f"lobovsky2014_water_level_{name}_"):
+            return load(f"{FOLDER}/{f}").xy()
+    return None
 
 
 def refs(k):
@@ -69,17 +86,45 @@ def metrics(cfg, probes, sim):
             out[f"impact_T_error_{name}"] = out[f"impact_T_{name}"] - out[f"impact_T_ref_{name}"]
             out[f"level_ref_{name}"] = window_mean(Tr, pr, LEVEL_WINDOW)
             out[f"level_error_{name}"] = (out[f"level_{name}"] - out[f"level_ref_{name}"]) / out[f"level_ref_{name}"]
+    H, g, _ = scales(cfg)
+    T = probes["t"] * np.sqrt(g / H)
+    for name in GAUGES:
+        ref = level_ref(name)
+        if name not in probes or ref is None:
+            continue
+        Tr, hr = ref
+        h = probes[name] / H
+        m = T <= LEVEL_RMS_T_MAX
+        out[f"water_level_rms_{name}"] = float(np.sqrt(np.mean((h[m] - np.interp(T[m], Tr, hr)) ** 2))) if m.any() else float("nan")
+        out[f"water_level_mean_{name}"] = window_mean(T, h, LEVEL_WINDOW)
+        out[f"water_level_mean_ref_{name}"] = window_mean(Tr, hr, LEVEL_WINDOW)
     return out
 
 
-def figures(run_dir, cfg, probes, sim, summary):
+def _stacked(n, height):
+    """n panels above each other, sharing the T axis."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(n, 1, figsize=(7, height * n), dpi=110, sharex=True, squeeze=False)
+    return fig, axes[:, 0]
+
+
+def _save(fig, axes, path, legend_at):
+    from ..render import save_figure
+    axes[0].legend(fontsize=7, loc=legend_at)
+    axes[-1].set_xlabel(r"$t\sqrt{g/H}$")
+    axes[-1].set_xlim(0, 7)
+    fig.tight_layout()
+    save_figure(fig, path, dpi=fig.dpi)  # atomic: temporary name, then rename
+    return path
+
+
+def figures(run_dir, cfg, probes, sim, summary):
     from pathlib import Path
     names = [n for n in SENSORS if n in probes]
-    fig, axes = plt.subplots(len(names), 1, figsize=(7, 2.3 * len(names)), dpi=110, sharex=True, squeeze=False)
-    for ax, name in zip(axes[:, 0], names):
+    fig, axes = _stacked(len(names), 2.3)
+    for ax, name in zip(axes, names):
         for label, (Tr, pr) in refs(SENSORS[name]).items():
             if label.startswith("raw"):
                 ax.plot(Tr, pr, "-", color="0.6", lw=0.6, label=f"Lobovsky 2014 {label}")
@@ -91,11 +136,18 @@ def figures(run_dir, cfg, probes, sim, summary):
         ax.set_ylabel(f"{name}: " + r"$p/\rho g H$")
         ax.set_ylim(-0.2, 1.6)
         ax.grid(alpha=0.3)
-    axes[0, 0].legend(fontsize=7, loc="upper left")
-    axes[-1, 0].set_xlabel(r"$t\sqrt{g/H}$")
-    axes[-1, 0].set_xlim(0, 7)
-    fig.tight_layout()
-    path = Path(run_dir) / "lobovsky_pressure.png"
-    from ..render import save_figure
-    save_figure(fig, path, dpi=fig.dpi)  # atomic: temporary name, then rename
-    return [path]
+    paths = [_save(fig, axes, Path(run_dir) / "lobovsky_pressure.png", "upper left")]
+    gauges = [n for n in GAUGES if n in probes and level_ref(n) is not None]
+    if gauges:
+        H, g, _ = scales(cfg)
+        T = probes["t"] * np.sqrt(g / H)
+        fig, axes = _stacked(len(gauges), 2.0)
+        for ax, name in zip(axes, gauges):
+            Tr, hr = level_ref(name)
+            ax.plot(Tr, hr, "k.", ms=2, label="Lobovsky 2014 (Fig. 16)")
+            ax.plot(T, probes[name] / H, "r-", lw=1.2, label="ISPH")
+            ax.axvspan(*LEVEL_WINDOW, color="y", alpha=0.15)
+            ax.set_ylabel(f"{name} (x = {cfg.probes[name].at[0]:g} m): h/H")
+            ax.grid(alpha=0.3)
+        paths.append(_save(fig, axes, Path(run_dir) / "lobovsky_water_levels.png", "upper right"))
+    return paths
