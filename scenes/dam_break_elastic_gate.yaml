@@ -21,7 +21,15 @@ solids:
     shape: {box: {min: [0.1, 0.0], max: [0.105, 0.079]}}
     clamp: {box: {min: [0.1, 0.079], max: [0.105, 0.085]}}
     material: {density: 1100, youngs_modulus: 12.0e6, poisson: 0.4}
-fluid_solver: {pcg: {tol: 1.0e-4, max_iter: 500}}
+    # mass: shape (the default): the 2 x 39 particles of the 2 mm lattice cover 4 x 78 mm of the 5 x 79 mm gate
+    # and carry its full mass (each 1.266 x 1100 kg/m^3 x solid_dx^2); with the lattice's 79 % the gate peaked at
+    # 0.103 s and closed early
+fluid_solver:
+  pcg: {tol: 1.0e-4, max_iter: 500}
+  # Skillen's row blend: with the gate's real mass (solids.gate.mass: shape, the default) and the scale blend
+  # the run blew up at 0.153 s (a water pocket under the closing gate at +108 / -34 / +688 kPa on
+  # successive steps); with row it holds (docs/fluid.md, session 9)
+  free_surface: {blend: row}
 coupling: {relaxation: 0.03}         # added mass near the free end needs omega < 2 / (1 + m_a/m_s): 0.1 failed at 0.047 s, 0.05 at 0.048 s
 probes:
   gate_tip: {kind: solid_point, body: gate, at: [0.105, 0.0]}

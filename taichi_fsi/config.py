@@ -208,12 +208,19 @@ class Material:
     @property
     def sound_speed(self) -> float:
         """c0 = sqrt(K / rho0), the paper's (and Gray et al.'s) solid sound speed."""
-        return math.sqrt(self.K / self.density)
+        return self.sound_speed_at(self.density)
 
     @property
     def p_wave_speed(self) -> float:
         """Plane-strain P-wave speed sqrt((lambda + 2 mu) / rho0): the fastest signal, for the time step."""
-        return math.sqrt((self.lame_lambda + 2 * self.shear_modulus) / self.density)
+        return self.p_wave_speed_at(self.density)
+
+    def sound_speed_at(self, rho: float) -> float:
+        """c0 of this material's moduli at density rho (a body's particle density, SolidBlock.particle_density)."""
+        return math.sqrt(self.K / rho)
+
+    def p_wave_speed_at(self, rho: float) -> float:
+        return math.sqrt((self.lame_lambda + 2 * self.shear_modulus) / rho)
 
 
 @dataclass(frozen=True)
@@ -261,6 +268,35 @@ class SolidBlock:
                                "(U = 0 on the face itself, second order; stress-free ghosts, the force stays the exact "
                                "derivative of the body's strain energy). The clamp box must touch one face of the shape",
                                choices=("fixed", "mirror"))
+    mass: str = opt("shape", "shape: the body's particles carry the mass of its box, density x box area, shared "
+                    "equally (each particle's density is scaled by box area / (particles x solid_dx^2)); a box that "
+                    "is no multiple of solid_dx keeps its mass: the 79 x 5 mm gate on a 2 mm lattice is 2 x 39 "
+                    "particles, 3.12e-4 m^2 of lattice against 3.95e-4 m^2 of gate, so each particle weighs 1.266 "
+                    "times density x solid_dx^2 (with the lattice's 80 % of the mass it peaked at 0.103 s and fell "
+                    "away from the experiment early; docs/fluid.md, session 9). lattice: each particle weighs "
+                    "density x solid_dx^2 (the box's mass minus the strips its lattice leaves out, or plus the part "
+                    "it overhangs). The moduli are the material's either way, so the body's stiffness is its "
+                    "lattice's; its wave speeds follow the particle density",
+                    choices=("shape", "lattice"))
+
+    def particle_density(self, solid_dx: float) -> float:
+        """Density rho0 each particle of this body carries (see ``mass``); the solid solver, its time step
+        and the coupling's load all use it."""
+        if self.mass == "lattice":
+            return self.material.density
+        b = self.shape.box
+        ratio = 1.0
+        for k in range(2):
+            length = b.max[k] - b.min[k]
+            ratio *= length / (lattice_count(length, solid_dx) * solid_dx)
+        if abs(ratio - 1.0) < 1e-9:  # a box that is a multiple of solid_dx: exactly the material's density
+            ratio = 1.0
+        return self.material.density * ratio
+
+
+def lattice_count(length: float, dx: float) -> int:
+    """Number of points min + (i + 1/2) dx strictly inside an interval of this length."""
+    return max(0, int(math.ceil(length / dx - 0.5 - 1e-9)))
 
 
 @dataclass(frozen=True)

@@ -12,12 +12,7 @@ from typing import Dict, List
 
 import numpy as np
 
-from .config import Box, SceneConfig
-
-
-def lattice_count(length: float, dx: float) -> int:
-    """Number of points min + (i + 1/2) dx strictly inside an interval of this length."""
-    return max(0, int(np.ceil(length / dx - 0.5 - 1e-9)))
+from .config import Box, SceneConfig, lattice_count  # noqa: F401 (lattice_count: part of this module's API)
 
 
 def continued_lattice(origin, b: Box, dx: float) -> np.ndarray:

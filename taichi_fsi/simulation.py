@@ -70,8 +70,10 @@ def estimated_limits(cfg: SceneConfig):
         out["fluid_dt_viscous"] = cfg.time.viscous_cfl * cfg.h ** 2 / nu if nu > 0 else float("inf")
         out["fluid_dt"] = cfg.time.dt or min(out["fluid_dt_cfl"], out["fluid_dt_viscous"])
     if cfg.has_solid:
-        cp = max(s.material.p_wave_speed for s in cfg.solids.values())
-        out["solid_sound_speed_c0"] = {n: s.material.sound_speed for n, s in cfg.solids.items()}
+        rho = {n: s.particle_density(cfg.solid_dx) for n, s in cfg.solids.items()}
+        cp = max(s.material.p_wave_speed_at(rho[n]) for n, s in cfg.solids.items())
+        out["solid_particle_density"] = rho
+        out["solid_sound_speed_c0"] = {n: s.material.sound_speed_at(rho[n]) for n, s in cfg.solids.items()}
         out["solid_p_wave_speed"] = cp
         out["solid_dt"] = cfg.solid_solver.dt_safety * cfg.solid_h / cp
         if cfg.has_fluid:

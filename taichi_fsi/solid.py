@@ -246,7 +246,9 @@ class SolidSolver:
         self.correct = bool(cfg.solid_solver.kernel_correction)
         mats = [s.material for s in cfg.solids.values()]
         nb = len(mats)
-        self.c_p = max(m.p_wave_speed for m in mats)
+        # the density each body's particles carry (solids.<name>.mass: the box's mass shared out, by default)
+        rho = [s.particle_density(cfg.solid_dx) for s in cfg.solids.values()]
+        self.c_p = max(m.p_wave_speed_at(r) for m, r in zip(mats, rho))
 
         # per-body constants (small fields, indexed by block)
         self.lam = ti.field(float, nb)
@@ -258,10 +260,10 @@ class SolidSolver:
         self.model.from_numpy(np.array([MODELS.index(m.model) for m in mats], np.int32))
         self.lam.from_numpy(np.array([m.lame_lambda for m in mats], float))
         self.mu.from_numpy(np.array([m.shear_modulus for m in mats], float))
-        self.rho0.from_numpy(np.array([m.density for m in mats], float))
-        self.c0.from_numpy(np.array([m.sound_speed for m in mats], float))
+        self.rho0.from_numpy(np.array(rho, float))
+        self.c0.from_numpy(np.array([m.sound_speed_at(r) for m, r in zip(mats, rho)], float))
         self.xi.from_numpy(np.array([s.damping for s in cfg.solids.values()], float))
-        self._rho0_np = np.array([m.density for m in mats], float)
+        self._rho0_np = np.array(rho, float)
 
         # reference configuration (set once)
         self.X0 = ti.Vector.field(2, float, n)

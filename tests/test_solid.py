@@ -237,3 +237,22 @@ def test_the_clamped_obstacle_bends_like_a_beam_under_a_uniform_load(clamp, boun
     beam = q * L ** 4 / (8 * EI) * (1 + 4 * EI / (5 / 6 * 0.5e6 * 0.012 * L ** 2))
     err = -np.mean(uy) / beam - 1
     assert abs(err) < bound, err
+
+
+@pytest.mark.parametrize("mass", ["shape", "lattice"])
+def test_the_gate_carries_the_mass_of_its_box_whatever_its_lattice_leaves_out(scene_path, mass):
+    """The 79 x 5 mm gate on its 2 mm lattice is 2 x 39 particles (3.12e-4 m^2 against the box's 3.95e-4).
+    With solids.gate.mass: shape (the default) the body's momentum at a uniform velocity is
+    density x box area x v, the gate's real mass; with lattice it is density x solid_dx^2 per particle,
+    79 % of it."""
+    v = np.array([0.3, -0.2])
+    sim = Simulation.from_scene(scene_path("dam_break_elastic_gate"), render=False, overrides={
+        "fluids": {}, "walls": {}, "probes": {}, "time.end": 0.01, "solids.gate.mass": mass,
+        "solids.gate.initial_velocity": {"uniform": {"value": v.tolist()}}})
+    s = sim.solid
+    box_mass = 1100.0 * 0.005 * 0.079
+    n_body = int((s._clamped_np == 0).sum())
+    assert n_body == 78
+    expect = box_mass if mass == "shape" else 1100.0 * 0.002 ** 2 * n_body
+    assert np.allclose(s.momentum(), expect * v, rtol=1e-12)
+    assert (expect / box_mass == 1.0) if mass == "shape" else abs(expect / box_mass - 0.79) < 0.005
