@@ -3,8 +3,8 @@
 # released from hydrostatic rest; elastic obstacle b = 0.012 m wide x 0.08 m high (faces at
 # x = 0.286 and 0.298) clamped in the floor. Default dx = 3 mm (4 particles through the obstacle;
 # 0.5 s in ~9 min on 2 cores, the 10-minute budget); the paper's dx = 2.4 mm is
-# `--set resolution.dx=0.0024` (2-3 times longer). First peak (README): 44.9 and 49.0 mm in two runs at 3 mm
-# with the mirror clamp below; the published 41-49 mm at 0.22-0.26 s.
+# `--set resolution.dx=0.0024` (2-3 times longer). First peak (README): 48.8-50.7 mm over four runs at 3 mm
+# (session 9) with the mirror clamp below; the published 41-49.1 mm at 0.22-0.26 s.
 name: elastic_baffle
 benchmark: elastic_baffle
 domain: {min: [-0.02, -0.03], max: [0.604, 0.604]}

@@ -317,9 +317,10 @@ class FreeSurfaceConfig:
                      "times alpha' kept SPD: an extra diagonal (1 - alpha) / alpha, so P goes to 0 continuously as a "
                      "particle nears the surface class; scale jumps there by ~14 % under the particle. The dam break "
                      "uses row (started 0.001 dx off its lattice, 7 of 8 runs reached 0.6 s with it, 5 of 8 with "
-                     "scale, 2 of which blew up at the impact); the other scenes keep scale (the still tank had a "
+                     "scale, 2 of which blew up at the impact), and so does the elastic gate (with the gate's real mass "
+                     "and scale it blew up at 0.153 s); the other scenes keep scale (the still tank had a "
                      "5 s transient with row, the baffle's first peak left the published spread by 0.2 mm; "
-                     "docs/fluid.md sessions 5 and 8)",
+                     "docs/fluid.md sessions 5, 8 and 9)",
                      choices=("scale", "row"))
     ghost_extension: bool = opt(True, "PPE rows next to free-surface particles get the missing kernel support as ghost "
                                 "neighbours holding the linear extension through P = 0 (an extra SPD diagonal 2 (w_full - w_a)); "
