@@ -272,7 +272,7 @@ class SolidBlock:
                     "equally (each particle's density is scaled by box area / (particles x solid_dx^2)); a box that "
                     "is no multiple of solid_dx keeps its mass: the 79 x 5 mm gate on a 2 mm lattice is 2 x 39 "
                     "particles, 3.12e-4 m^2 of lattice against 3.95e-4 m^2 of gate, so each particle weighs 1.266 "
-                    "times density x solid_dx^2 (with the lattice's 80 % of the mass it peaked at 0.103 s and fell "
+                    "times density x solid_dx^2 (with the lattice's 79 % of the mass it peaked at 0.103 s and fell "
                     "away from the experiment early; docs/fluid.md, session 9). lattice: each particle weighs "
                     "density x solid_dx^2 (the box's mass minus the strips its lattice leaves out, or plus the part "
                     "it overhangs). The moduli are the material's either way, so the body's stiffness is its "

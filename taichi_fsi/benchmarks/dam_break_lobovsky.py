@@ -65,8 +65,9 @@ def window_mean(T, p, w):
 
 
 def nondim(cfg, probes, name):
+    """(T = t sqrt(g / H), probe ``name`` as p / (rho g H) for a pressure sensor, as h / H for a wave gauge)."""
     H, g, rho = scales(cfg)
-    return probes["t"] * np.sqrt(g / H), probes[name] / (rho * g * H)
+    return probes["t"] * np.sqrt(g / H), probes[name] / (H if name in GAUGES else rho * g * H)
 
 
 def metrics(cfg, probes, sim):
@@ -86,14 +87,12 @@ def metrics(cfg, probes, sim):
             out[f"impact_T_error_{name}"] = out[f"impact_T_{name}"] - out[f"impact_T_ref_{name}"]
             out[f"level_ref_{name}"] = window_mean(Tr, pr, LEVEL_WINDOW)
             out[f"level_error_{name}"] = (out[f"level_{name}"] - out[f"level_ref_{name}"]) / out[f"level_ref_{name}"]
-    H, g, _ = scales(cfg)
-    T = probes["t"] * np.sqrt(g / H)
     for name in GAUGES:
         ref = level_ref(name)
         if name not in probes or ref is None:
             continue
         Tr, hr = ref
-        h = probes[name] / H
+        T, h = nondim(cfg, probes, name)
         m = T <= LEVEL_RMS_T_MAX
         out[f"water_level_rms_{name}"] = float(np.sqrt(np.mean((h[m] - np.interp(T[m], Tr, hr)) ** 2))) if m.any() else float("nan")
         out[f"water_level_mean_{name}"] = window_mean(T, h, LEVEL_WINDOW)
@@ -139,13 +138,12 @@ def figures(run_dir, cfg, probes, sim, summary):
     paths = [_save(fig, axes, Path(run_dir) / "lobovsky_pressure.png", "upper left")]
     gauges = [n for n in GAUGES if n in probes and level_ref(n) is not None]
     if gauges:
-        H, g, _ = scales(cfg)
-        T = probes["t"] * np.sqrt(g / H)
         fig, axes = _stacked(len(gauges), 2.0)
         for ax, name in zip(axes, gauges):
             Tr, hr = level_ref(name)
+            T, h = nondim(cfg, probes, name)
             ax.plot(Tr, hr, "k.", ms=2, label="Lobovsky 2014 (Fig. 16)")
-            ax.plot(T, probes[name] / H, "r-", lw=1.2, label="ISPH")
+            ax.plot(T, h, "r-", lw=1.2, label="ISPH")
             ax.axvspan(*LEVEL_WINDOW, color="y", alpha=0.15)
             ax.set_ylabel(f"{name} (x = {cfg.probes[name].at[0]:g} m): h/H")
             ax.grid(alpha=0.3)
