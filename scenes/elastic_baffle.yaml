@@ -1,14 +1,16 @@
 # Dam break on an elastic obstacle: Walhorn et al. 2005, Idelsohn et al. 2008 (paper Fig. 10-12).
 # Closed tank 0.584 m square; water column 0.146 m wide x 0.292 m high against the left wall,
 # released from hydrostatic rest; elastic obstacle b = 0.012 m wide x 0.08 m high (faces at
-# x = 0.286 and 0.298) clamped in the floor. Default dx = 3 mm (4 particles through the obstacle;
-# 0.5 s in ~9 min on 2 cores, the 10-minute budget); the paper's dx = 2.4 mm is
-# `--set resolution.dx=0.0024` (2-3 times longer). First peak (README): 48.8-50.7 mm over four runs at 3 mm
-# (session 9) with the mirror clamp below; the published 41-49.1 mm at 0.22-0.26 s.
+# x = 0.286 and 0.298) clamped in the floor. Default: water dx = 3 mm, obstacle solid_dx = 1.5 mm
+# (8 particles through it); the paper's dx = 2.4 mm is `--set resolution.dx=0.0024` (2-3 times longer).
+# With the obstacle on the water's 3 mm lattice (4 particles through it) it bends 14 % more than the
+# clamped beam under a uniform load (1.5 mm: 1.3 % less; docs/fluid.md, session 5), and its first peak
+# read 48.8-50.7 mm over four runs (session 9), at or over the published spread's top; at 1.5 mm
+# 43.9 / 42.4 mm (two starts, session 10), inside the published 41-49.1 mm at 0.22-0.26 s.
 name: elastic_baffle
 benchmark: elastic_baffle
 domain: {min: [-0.02, -0.03], max: [0.604, 0.604]}
-resolution: {dx: 0.003}
+resolution: {dx: 0.003, solid_dx: 0.0015}   # the solid at half the water's spacing (above)
 time: {end: 0.5, cfl: 0.2}
 gravity: [0.0, -9.81]
 fluids:

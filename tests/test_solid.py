@@ -230,13 +230,29 @@ def test_the_clamped_obstacle_bends_like_a_beam_under_a_uniform_load(clamp, boun
     q L^4 / 8 EI plus shear (1.086 mm), at dx = 3 mm (4 particles through the 12 mm obstacle).
     Measured: mirror +14 %, fixed +26 % (at 1.5 mm: -1.3 % and +10 %). On its own lattice the 9.6 mm
     clamp stood 1.2 dx off the body: +44 % fixed, and the mirror ghosts missed their images (8 mm)."""
-    sim = Simulation(_obstacle_scene(0.003, clamp), render=False)
+    err = _obstacle_static_error(0.003, clamp)
+    assert abs(err) < bound, err
+
+
+def _obstacle_static_error(dx, clamp):
+    """Relative error of the obstacle's static tip deflection against the cantilever with shear."""
+    sim = Simulation(_obstacle_scene(dx, clamp), render=False)
     sim.run()
     uy = sim.probes()["tip_uy"]
     q, EI, L = 2500 * 0.012 * 1.0, 1.0e6 * 0.012 ** 3 / 12, 0.08
     beam = q * L ** 4 / (8 * EI) * (1 + 4 * EI / (5 / 6 * 0.5e6 * 0.012 * L ** 2))
-    err = -np.mean(uy) / beam - 1
-    assert abs(err) < bound, err
+    return -np.mean(uy) / beam - 1
+
+
+def test_the_baffle_scenes_obstacle_bends_like_a_beam_at_the_scenes_solid_spacing(scene_path):
+    """The scene's own solid spacing and clamp (scenes/elastic_baffle.yaml: solid_dx = 1.5 mm, 8 particles
+    through the 12 mm, mirror clamp) must give the beam's static deflection within 5 %: measured -0.5 %. On the
+    water's 3 mm lattice (the scene until session 10) it is +12.9 %, and the coupled first peak sat at the top of
+    the published spread (48.8-50.7 mm; at 1.5 mm 42.4-43.9 mm)."""
+    from taichi_fsi.config import load_scene
+    cfg = load_scene(scene_path("elastic_baffle"))[0]
+    err = _obstacle_static_error(cfg.solid_dx, cfg.solids["baffle"].clamp_condition)
+    assert abs(err) < 0.05, err
 
 
 @pytest.mark.parametrize("mass", ["shape", "lattice"])
