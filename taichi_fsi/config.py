@@ -435,7 +435,7 @@ class CouplingConfig:
                             "m_a/m_s > 1 needs omega < 4/(2 + m_a/m_s))", "", cfl_range)
 
 
-PROBE_KINDS = ("solid_point", "fluid_front", "pressure", "fluid_max_speed", "water_level")
+PROBE_KINDS = ("solid_point", "fluid_front", "pressure", "fluid_max_speed", "water_level", "fluid_force")
 PRESSURE_PROBE_METHODS = ("shepard", "wall_extrapolated")  # FluidSolver.pressure_at codes 0, 1
 
 
@@ -444,8 +444,10 @@ class Probe:
     kind: str = req("solid_point (columns <name>_ux, <name>_uy), fluid_front (largest fluid x: <name>), "
                     "pressure (kernel-interpolated fluid pressure at `at`: <name>), fluid_max_speed (largest fluid particle "
                     "speed of the last step: <name>), water_level (height of the water column standing at x = at[0] "
-                    "above at[1], a wave gauge: <name>)", choices=PROBE_KINDS)
-    body: Optional[str] = opt(None, "solid_point: the solid block; fluid_front: the fluid block (default all fluid)")
+                    "above at[1], a wave gauge: <name>), fluid_force (the fluid's net pressure load on a solid body, the "
+                    "relaxed eq. [47] load its particles carry over the sub-steps, per unit depth: <name>_fx, <name>_fy "
+                    "in N/m)", choices=PROBE_KINDS)
+    body: Optional[str] = opt(None, "solid_point, fluid_force: the solid block; fluid_front: the fluid block (default all fluid)")
     at: Optional[Vec2] = opt(None, "solid_point: reference position (nearest particle is used); pressure: sample point; "
                              "water_level: (gauge x, the height it measures from, e.g. the floor)", "m")
     method: str = opt("shepard", "pressure: shepard (kernel sum over fluid and in-solve boundary particles, Shepard-"
@@ -457,8 +459,8 @@ class Probe:
     def validate(self, path):
         if self.kind in ("solid_point", "pressure", "water_level") and self.at is None:
             raise SceneError(f"{path}.at: required for a {self.kind} probe")
-        if self.kind == "solid_point" and self.body is None:
-            raise SceneError(f"{path}.body: required for a solid_point probe")
+        if self.kind in ("solid_point", "fluid_force") and self.body is None:
+            raise SceneError(f"{path}.body: required for a {self.kind} probe")
         if self.method != "shepard" and self.kind != "pressure":
             raise SceneError(f"{path}.method: {self.method!r} applies to pressure probes only, not {self.kind}")
 
@@ -826,7 +828,11 @@ def _cross_check(cfg: SceneConfig):
                                  f"(only a solid's clamp may lie inside a wall)")
     for name, p in cfg.probes.items():
         path = f"probes.{name}"
-        if p.kind == "solid_point":
+        if p.kind in ("solid_point", "fluid_force"):
+            if p.kind == "fluid_force" and not cfg.fluids:
+                raise SceneError(f"{path}: a fluid_force probe needs a fluid block")
+            if p.kind == "fluid_force" and p.at is not None:
+                raise SceneError(f"{path}.at: a fluid_force probe takes no at (it sums over its body)")
             if p.body not in cfg.solids:
                 raise SceneError(f"{path}.body = {_fmt(p.body)}: names no solid block "
                                  f"(solids: {', '.join(cfg.solids) or 'none'})")

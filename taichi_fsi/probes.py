@@ -11,6 +11,9 @@ Kinds (config.PROBE_KINDS):
 - ``fluid_max_speed``: the largest fluid particle speed of the last step; column ``<name>``.
 - ``water_level``: a wave gauge, the height above ``at[1]`` of the water column standing at
   x = ``at[0]`` (``FluidSolver.water_level``); column ``<name>``.
+- ``fluid_force``: the fluid's net pressure load on the solid body ``body`` (``SolidSolver.fluid_force``:
+  the relaxed eq. [47] load its particles carry over the solid sub-steps), N per m of depth; columns
+  ``<name>_fx``, ``<name>_fy``.
 
 Probes read from the solvers' query methods only; they never reach into kernels.
 """
@@ -28,6 +31,7 @@ class ProbeSet:
         self._pressure = []  # (name, point)
         self._speed = []  # names
         self._level = []  # (name, (x, base))
+        self._force = []  # (name, solid block)
         for name, p in cfg.probes.items():
             if p.kind == "solid_point":
                 self._solid.append((name, sim.solid.nearest_particle(p.body, p.at)))
@@ -39,6 +43,8 @@ class ProbeSet:
                 self._speed.append(name)
             elif p.kind == "water_level":
                 self._level.append((name, p.at))
+            elif p.kind == "fluid_force":
+                self._force.append((name, p.body))
         # the columns in the order sample() appends the values: by kind, then as the scene lists them
         # (they were once in the scene's order, so a pressure probe listed before a solid point got the
         # solid point's column name)
@@ -48,6 +54,8 @@ class ProbeSet:
         self.columns += [name for name, _, _ in self._pressure]
         self.columns += list(self._speed)
         self.columns += [name for name, _ in self._level]
+        for name, _ in self._force:
+            self.columns += [f"{name}_fx", f"{name}_fy"]
         every = cfg.output.probe_every
         self._every = every
         self._next_t = 0.0
@@ -71,6 +79,8 @@ class ProbeSet:
         row += [self.sim.fluid.u_max for _ in self._speed]
         if self._level:
             row += list(self.sim.fluid.water_level([a for _, a in self._level]))
+        if self._force:
+            row += list(self.sim.solid.fluid_force([b for _, b in self._force]).reshape(-1))
         self.rows.append(row)
 
     def table(self):

@@ -552,6 +552,17 @@ class SolidSolver:
     def displacement_of(self, idx) -> np.ndarray:
         return self.u.to_numpy()[np.asarray(idx, np.int64)]
 
+    def fluid_force(self, block_names) -> np.ndarray:
+        """Net fluid load on each named body, sum of m f_fluid over its particles (the relaxed eq. [47]
+        load the sub-steps apply; zero on clamp particles), per unit depth [N/m]: shape (len, 2)."""
+        f = self.f_fluid.to_numpy()
+        m = self._rho0_np[self._block_np] * self.vol
+        out = np.zeros((len(block_names), 2))
+        for k, name in enumerate(block_names):
+            sel = self._block_np == self.names.index(name)
+            out[k] = (m[sel, None] * f[sel]).sum(axis=0)
+        return out
+
     @ti.kernel
     def _cauchy(self):
         for a in range(self.n):

@@ -48,6 +48,8 @@ def test_set_parses_values_as_yaml():
     ("probes.tip.body=plat", ["probes.tip.body", "plat", "names no solid"]),
     ("probes.gauge={kind: water_level, at: [0.1, 0.0]}", ["probes.gauge", "water_level", "needs a fluid block"]),
     ("probes.gauge={kind: water_level}", ["probes.gauge.at", "required"]),
+    ("probes.load={kind: fluid_force}", ["probes.load.body", "required"]),
+    ("probes.load={kind: fluid_force, body: plate}", ["probes.load", "fluid_force", "needs a fluid block"]),
     ("solids.plate.shape.box.max=[0.35,0.01]", ["solids.plate", "outside the domain"]),
     ("gravity=[0, 1, 2]", ["gravity", "2 numbers"]),
     ("output.field=colour", ["output.field", "one of"]),

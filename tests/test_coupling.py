@@ -88,3 +88,22 @@ def test_probe_columns_hold_their_own_values_whatever_order_the_scene_lists_them
     assert list(pr) == ["t", "tip_ux", "tip_uy", "p_mid"]
     assert np.abs(pr["tip_ux"]).max() < 1e-4  # a stiff plate at rest: metres, not pascals
     assert pr["p_mid"][-1] == pytest.approx(1000 * 9.81 * (0.12 - 0.06), rel=0.1)
+
+
+def test_a_fluid_force_probe_reads_the_hydrostatic_thrust_on_a_stiff_dam():
+    """Water 0.08 m deep on one side of a stiff plate on a lattice half the water's: the `fluid_force` probe
+    (the relaxed eq. [47] load the plate's particles carry) reads rho g d^2 / 2 = 31.4 N/m across and nothing
+    up (measured 30.5 N/m from 0.05 to 0.2 s, with the plate on the water's lattice too)."""
+    depth = 0.08
+    sim = _tank_with_plate(E=2.0e8, depth=depth, height=0.1, end=0.07, solid_dx=DX / 2,
+                           fluids={"left": {"shape": {"box": {"min": [0.0, 0.0], "max": [0.108, depth]}}}},
+                           probes={"load": {"kind": "fluid_force", "body": "plate"}})
+    sim.run()
+    assert sim.status == "ok", sim.message
+    pr = sim.probes()
+    assert list(pr) == ["t", "load_fx", "load_fy"]
+    late = pr["t"] >= 0.04
+    thrust = 0.5 * 1000 * 9.81 * depth ** 2
+    assert pr["load_fx"][late].mean() == pytest.approx(thrust, rel=0.05)
+    assert np.abs(pr["load_fy"][late]).max() < 0.01 * thrust
+    assert pr["load_fx"][0] == 0.0  # sampled before the first solve: no load yet
