@@ -5,8 +5,9 @@
 # (8 particles through it); the paper's dx = 2.4 mm is `--set resolution.dx=0.0024` (2-3 times longer).
 # With the obstacle on the water's 3 mm lattice (4 particles through it) it bends 14 % more than the
 # clamped beam under a uniform load (1.5 mm: 1.3 % less; docs/fluid.md, session 5), and its first peak
-# read 48.8-50.7 mm over four runs (session 9), at or over the published spread's top; at 1.5 mm
-# 43.9 / 42.4 mm (two starts, session 10), inside the published 41-49.1 mm at 0.22-0.26 s.
+# read 48.8-50.7 mm over four runs (session 9), at or over the published spread's top (41-49.1 mm at
+# 0.22-0.26 s); at 1.5 mm 43.9 mm (this scene), 42.4 and 45.2 mm from two starts 0.001 dx off the lattice, and a
+# third start unstable at 0.153 s (water packed into the obstacle's upstream foot; docs/fluid.md session 10).
 name: elastic_baffle
 benchmark: elastic_baffle
 domain: {min: [-0.02, -0.03], max: [0.604, 0.604]}

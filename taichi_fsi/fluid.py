@@ -53,6 +53,10 @@ Choices where METHOD.md leaves room (documented here, as it asks):
   neighbours are mostly free surface (kernel-weighted ``1 - alpha`` > 1/2) is *dry*: it stays in the
   solve (it still stops fluid from entering the wall) but, from the next step on, it counts as air
   in div r and in the correction matrix, so a fluid particle at the contact line is free surface.
+  Optionally (``wet_fill`` > 0, off by default) a boundary particle whose fluid kernel sum reaches
+  ``wet_fill`` times a submerged one's is wet whatever its neighbours' classes: a corner can trap itself
+  dry, its fluid surface because its walls are dry and the reverse, and pack in at P = 0 (the baffle's
+  upstream foot, docs/fluid.md session 10; the switch is abrupt, hence off).
   Wall rows get ``s_a = boundary_regularization * sum_b w_ab``: a pocket of fluid against a wall
   with no surface particle would otherwise make A singular (seen after the dam-break impact).
   ``wall_pressure: adami`` re-extrapolates the wall pressure for the gradient (Adami et al. 2012);
@@ -159,6 +163,8 @@ class FluidSolver:
         self.ghost = fs.free_surface.ghost_extension
         self.row_blend = fs.free_surface.blend == "row"
         self.w_full, self.sigma0 = _full_support_weight(self.h, self.dx, self.eta2)
+        fill = float(fs.wet_fill)
+        self.wet_ws = fill * _half_space_kernel_sum(self.h, self.dx) if fill > 0 else 1e300  # see _classify_boundary
         self.gamma = float(fs.density_invariance)
 
         self.grad_form = fs.pressure_gradient
@@ -479,14 +485,16 @@ class FluidSolver:
         A boundary particle is *dry* when the kernel-weighted surface fraction (1 - alpha) of its
         fluid neighbours exceeds one half (at or above the water line): from the next step on it
         counts as air in the fluid's div r, in the correction matrix and in the corrected gradient,
-        so a fluid particle at a wall's contact line is free surface. (Making dry particles
+        so a fluid particle at a wall's contact line is free surface. Unless its fluid kernel sum
+        reaches ``wet_fill`` times a submerged wall particle's: fluid packed that densely is no contact
+        line (a corner whose walls were dry because its fluid was surface, and the reverse, packed in). (Making dry particles
         Dirichlet P = 0 instead was tried: the still tank's contact line became unstable sooner.)
         Also sets the boundary's u* for the divergence (free slip, see below)."""
         for i in range(self.n):
             if self.kind[i] != Kind.FLUID:
                 acc = Wet(ws=0.0, wsurf=0.0, u=ti.Vector.zero(float, 2))
                 self.grid.for_each_neighbor(i, self.xs[i], self._pair_wet, acc)
-                wet = 1 if acc.wsurf <= 0.5 * acc.ws else 0
+                wet = 1 if acc.wsurf <= 0.5 * acc.ws or acc.ws >= self.wet_ws else 0
                 c = PClass.IDLE
                 if acc.ws > 0.0:
                     c = PClass.BOUNDARY
@@ -1125,6 +1133,15 @@ def _full_support_weight(h, dx, eta2):
     r = r[(r > 0) & (r < SUPPORT * h)]
     dw, wk = dw_dr_np(r, h), w_np(r, h)
     return float(np.sum(-2.0 * dx * dx * r * dw / (r * r + eta2))), float(dx * dx * (np.sum(wk) + w_np(0.0, h)))
+
+
+def _half_space_kernel_sum(h, dx):
+    """sum_b W_ab over fluid lattice points for a first-row wall particle under a submerged lattice:
+    fluid rows at dx, 2 dx, ... above it (the wall row sits dx / 2 under the fluid's face)."""
+    m = int(np.ceil(SUPPORT * h / dx)) + 1
+    i, j = np.meshgrid(np.arange(-m, m + 1), np.arange(1, m + 1))
+    r = np.hypot(i, j).ravel() * dx
+    return float(np.sum(w_np(r[r < SUPPORT * h], h)))
 
 
 def _pad(a, n):

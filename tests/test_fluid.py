@@ -355,3 +355,38 @@ def test_a_water_level_gauge_reads_the_column_under_it_not_the_spray_above_it():
     x[top, 1] += 3 * dx
     fs.x.from_numpy(x)
     assert np.allclose(fs.water_level(gauges), [1.0 - dx, 0.75 - dx, 0.0], atol=1e-12)
+
+
+@pytest.mark.parametrize("fill", [1.5, 0.0])
+def test_water_packed_into_a_corner_wets_its_walls_even_where_it_reads_as_free_surface(fill):
+    """The dry-wall rule reads the fluid neighbours' classes, and a fluid particle's class reads which walls
+    are dry: a corner can trap itself (the baffle's upstream foot packed in at P = 0 to 2.6-3.9 times a
+    submerged wall's kernel sum, session 10). Water packed to half its spacing into a tank's corner, every
+    fluid particle marked free surface: with fluid_solver.wet_fill = 1.5 the floor under it is wet (its
+    kernel sum is ~4 times a submerged wall's), with 0 (the rule without it) it stays dry."""
+    from taichi_fsi.fluid import Kind, PClass
+    cfg = _box_scene(20, h_factor=1.2, walls=True, extra={
+        "fluids": {"w": {"shape": {"box": {"min": [0, 0], "max": [0.4, 0.4]}}}},
+        "fluid_solver": {"wet_fill": fill}})
+    f = _solver(cfg)
+    x = f.x.to_numpy()[:f.n]
+    fl = f.kind.to_numpy()[:f.n] == Kind.FLUID
+    x[fl] *= 0.5  # packed towards the corner at (0, 0): 4 times the density
+    f.x.from_numpy(_pad_rows(x, f.x.shape[0]))
+    f.xs.from_numpy(_pad_rows(x, f.x.shape[0]))
+    f._rebuild()
+    kind = f.kind.to_numpy()
+    cls = f.cls.to_numpy()
+    cls[kind == Kind.FLUID] = PClass.SURFACE
+    f.cls.from_numpy(cls)
+    f._classify_boundary()
+    xw, wet = f.xs.to_numpy(), f.wet.to_numpy()
+    floor = (kind == Kind.WALL) & (np.abs(xw[:, 1] + 0.025) < 1e-9) & (xw[:, 0] > 0.0) & (xw[:, 0] < 0.1)
+    assert floor.sum() == 2
+    assert np.all(wet[floor] == (1 if fill > 0 else 0))
+
+
+def _pad_rows(a, n):
+    out = np.zeros((n,) + a.shape[1:], a.dtype)
+    out[:len(a)] = a
+    return out

@@ -248,7 +248,7 @@ def test_the_baffle_scenes_obstacle_bends_like_a_beam_at_the_scenes_solid_spacin
     """The scene's own solid spacing and clamp (scenes/elastic_baffle.yaml: solid_dx = 1.5 mm, 8 particles
     through the 12 mm, mirror clamp) must give the beam's static deflection within 5 %: measured -0.5 %. On the
     water's 3 mm lattice (the scene until session 10) it is +12.9 %, and the coupled first peak sat at the top of
-    the published spread (48.8-50.7 mm; at 1.5 mm 42.4-43.9 mm)."""
+    the published spread (48.8-50.7 mm; at 1.5 mm 42.4-45.2 mm over three runs, session 10)."""
     from taichi_fsi.config import load_scene
     cfg = load_scene(scene_path("elastic_baffle"))[0]
     err = _obstacle_static_error(cfg.solid_dx, cfg.solids["baffle"].clamp_condition)
