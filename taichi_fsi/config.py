@@ -471,6 +471,8 @@ class Probe:
             raise SceneError(f"{path}.at: required for a {self.kind} probe")
         if self.kind in ("solid_point", "fluid_force") and self.body is None:
             raise SceneError(f"{path}.body: required for a {self.kind} probe")
+        if self.kind == "fluid_force" and self.at is not None:
+            raise SceneError(f"{path}.at: a fluid_force probe takes no at (it sums over its body)")
         if self.method != "shepard" and self.kind != "pressure":
             raise SceneError(f"{path}.method: {self.method!r} applies to pressure probes only, not {self.kind}")
 
@@ -838,11 +840,9 @@ def _cross_check(cfg: SceneConfig):
                                  f"(only a solid's clamp may lie inside a wall)")
     for name, p in cfg.probes.items():
         path = f"probes.{name}"
+        if p.kind == "fluid_force" and not cfg.fluids:
+            raise SceneError(f"{path}: a fluid_force probe needs a fluid block")
         if p.kind in ("solid_point", "fluid_force"):
-            if p.kind == "fluid_force" and not cfg.fluids:
-                raise SceneError(f"{path}: a fluid_force probe needs a fluid block")
-            if p.kind == "fluid_force" and p.at is not None:
-                raise SceneError(f"{path}.at: a fluid_force probe takes no at (it sums over its body)")
             if p.body not in cfg.solids:
                 raise SceneError(f"{path}.body = {_fmt(p.body)}: names no solid block "
                                  f"(solids: {', '.join(cfg.solids) or 'none'})")

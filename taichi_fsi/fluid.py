@@ -487,7 +487,8 @@ class FluidSolver:
         counts as air in the fluid's div r, in the correction matrix and in the corrected gradient,
         so a fluid particle at a wall's contact line is free surface. Unless its fluid kernel sum
         reaches ``wet_fill`` times a submerged wall particle's: fluid packed that densely is no contact
-        line (a corner whose walls were dry because its fluid was surface, and the reverse, packed in). (Making dry particles
+        line (a corner whose walls were dry because its fluid was surface, and the reverse, packed in;
+        only with ``wet_fill`` > 0). (Making dry particles
         Dirichlet P = 0 instead was tried: the still tank's contact line became unstable sooner.)
         Also sets the boundary's u* for the divergence (free slip, see below)."""
         for i in range(self.n):
@@ -1124,13 +1125,19 @@ def _inner_lattice_points(x, dx):
     return out
 
 
+def _lattice_distances(h, dx, first_row=None):
+    """Distances (0 < r < support) from the origin to the points (i dx, j dx) of a square lattice,
+    rows j >= first_row (None: the full lattice)."""
+    m = int(np.ceil(SUPPORT * h / dx)) + 1
+    i, j = np.meshgrid(np.arange(-m, m + 1), np.arange(-m if first_row is None else first_row, m + 1))
+    r = np.hypot(i, j).ravel() * dx
+    return r[(r > 0) & (r < SUPPORT * h)]
+
+
 def _full_support_weight(h, dx, eta2):
     """Over a full square lattice of spacing dx: sum_b w_ab (the PPE diagonal of an interior
     particle) and the kernel sum sum_b V W_ab (self included), the rest state of sigma."""
-    m = int(np.ceil(SUPPORT * h / dx)) + 1
-    i, j = np.meshgrid(np.arange(-m, m + 1), np.arange(-m, m + 1))
-    r = np.hypot(i, j).ravel() * dx
-    r = r[(r > 0) & (r < SUPPORT * h)]
+    r = _lattice_distances(h, dx)
     dw, wk = dw_dr_np(r, h), w_np(r, h)
     return float(np.sum(-2.0 * dx * dx * r * dw / (r * r + eta2))), float(dx * dx * (np.sum(wk) + w_np(0.0, h)))
 
@@ -1138,10 +1145,7 @@ def _full_support_weight(h, dx, eta2):
 def _half_space_kernel_sum(h, dx):
     """sum_b W_ab over fluid lattice points for a first-row wall particle under a submerged lattice:
     fluid rows at dx, 2 dx, ... above it (the wall row sits dx / 2 under the fluid's face)."""
-    m = int(np.ceil(SUPPORT * h / dx)) + 1
-    i, j = np.meshgrid(np.arange(-m, m + 1), np.arange(1, m + 1))
-    r = np.hypot(i, j).ravel() * dx
-    return float(np.sum(w_np(r[r < SUPPORT * h], h)))
+    return float(np.sum(w_np(_lattice_distances(h, dx, 1), h)))
 
 
 def _pad(a, n):

@@ -307,6 +307,7 @@ class SolidSolver:
         self.clamped.from_numpy(clamp)
         self.grid.build(self.X0, n, "solid particle")
         self._X0_np, self._block_np, self._clamped_np = x, blk, clamp
+        self._mass_np = self._rho0_np[blk] * self.vol  # particle masses (momentum, fluid_force)
         ghost_of, mirror_of = mirror_partners(cfg, x, blk, clamp)
         mirror_blocks = [i for i, s in enumerate(cfg.solids.values()) if s.clamp_condition == "mirror"]
         elastic = ~((clamp != 0) & np.isin(blk, mirror_blocks))
@@ -555,13 +556,8 @@ class SolidSolver:
     def fluid_force(self, block_names) -> np.ndarray:
         """Net fluid load on each named body, sum of m f_fluid over its particles (the relaxed eq. [47]
         load the sub-steps apply; zero on clamp particles), per unit depth [N/m]: shape (len, 2)."""
-        f = self.f_fluid.to_numpy()
-        m = self._rho0_np[self._block_np] * self.vol
-        out = np.zeros((len(block_names), 2))
-        for k, name in enumerate(block_names):
-            sel = self._block_np == self.names.index(name)
-            out[k] = (m[sel, None] * f[sel]).sum(axis=0)
-        return out
+        mf = self._mass_np[:, None] * self.f_fluid.to_numpy()
+        return np.array([mf[self._block_np == self.names.index(name)].sum(axis=0) for name in block_names]).reshape(-1, 2)
 
     @ti.kernel
     def _cauchy(self):
@@ -581,5 +577,4 @@ class SolidSolver:
 
     def momentum(self) -> np.ndarray:
         """Total linear momentum sum m v (tests, diagnostics)."""
-        m = self._rho0_np[self._block_np] * self.vol
-        return (m[:, None] * self.v.to_numpy()).sum(axis=0)
+        return (self._mass_np[:, None] * self.v.to_numpy()).sum(axis=0)
