@@ -1,8 +1,9 @@
 """Probes: named point measurements sampled after every outer step into probes.csv.
 
 Kinds (config.PROBE_KINDS):
-- ``solid_point``: the solid particle nearest ``at`` in the reference configuration; columns
-  ``<name>_ux``, ``<name>_uy`` (displacement from the reference position).
+- ``solid_point``: the displacement of the material point ``at`` (reference configuration), carried
+  from the particle nearest it by its deformation gradient (``extrapolate: false``: that particle's
+  own displacement); columns ``<name>_ux``, ``<name>_uy``.
 - ``fluid_front``: largest x of the fluid (of ``body`` if given); column ``<name>``.
 - ``pressure``: kernel-interpolated fluid pressure at ``at``; column ``<name>``. ``method: shepard``
   (Shepard-normalised over fluid and in-solve boundary particles) or ``wall_extrapolated`` (fluid
@@ -26,7 +27,7 @@ class ProbeSet:
         self.sim = sim
         self.columns = ["t"]
         self.rows = []
-        self._solid = []  # (name, particle index)
+        self._solid = []  # (name, particle index, material point or None)
         self._front = []  # (name, block or None)
         self._pressure = []  # (name, point)
         self._speed = []  # names
@@ -34,7 +35,7 @@ class ProbeSet:
         self._force = []  # (name, solid block)
         for name, p in cfg.probes.items():
             if p.kind == "solid_point":
-                self._solid.append((name, sim.solid.nearest_particle(p.body, p.at)))
+                self._solid.append((name, sim.solid.nearest_particle(p.body, p.at), p.at if p.extrapolate else None))
             elif p.kind == "fluid_front":
                 self._front.append((name, p.body))
             elif p.kind == "pressure":
@@ -48,7 +49,7 @@ class ProbeSet:
         # the columns in the order sample() appends the values: by kind, then as the scene lists them
         # (they were once in the scene's order, so a pressure probe listed before a solid point got the
         # solid point's column name)
-        for name, _ in self._solid:
+        for name, _, _ in self._solid:
             self.columns += [f"{name}_ux", f"{name}_uy"]
         self.columns += [name for name, _ in self._front]
         self.columns += [name for name, _, _ in self._pressure]
@@ -59,7 +60,10 @@ class ProbeSet:
         every = cfg.output.probe_every
         self._every = every
         self._next_t = 0.0
-        self._solid_idx = np.array([i for _, i in self._solid], dtype=np.int64)
+        self._solid_idx = np.array([i for _, i, _ in self._solid], dtype=np.int64)
+        # material points: the nearest particle's own reference position where extrapolate is off
+        self._solid_at = np.array([sim.solid.reference_position(i) if a is None else a for _, i, a in self._solid],
+                                  float).reshape(-1, 2) if self._solid else None
         self._points = np.array([a for _, a, _ in self._pressure], float).reshape(-1, 2)
         self._methods = [m for _, _, m in self._pressure]
 
@@ -70,7 +74,7 @@ class ProbeSet:
             self._next_t = (np.floor(t / self._every + 1e-9) + 1) * self._every
         row = [t]
         if len(self._solid_idx):
-            u = self.sim.solid.displacement_of(self._solid_idx)
+            u = self.sim.solid.displacement_of(self._solid_idx, self._solid_at)
             row += list(u.reshape(-1))
         for _, block in self._front:
             row.append(self.sim.fluid.front(block))

@@ -308,6 +308,7 @@ class SolidSolver:
         self.grid.build(self.X0, n, "solid particle")
         self._X0_np, self._block_np, self._clamped_np = x, blk, clamp
         self._mass_np = self._rho0_np[blk] * self.vol  # particle masses (momentum, fluid_force)
+        self._probe_cache = {}  # material-point probe fields by point count
         ghost_of, mirror_of = mirror_partners(cfg, x, blk, clamp)
         mirror_blocks = [i for i, s in enumerate(cfg.solids.values()) if s.clamp_condition == "mirror"]
         elastic = ~((clamp != 0) & np.isin(blk, mirror_blocks))
@@ -550,8 +551,37 @@ class SolidSolver:
         d = np.linalg.norm(self._X0_np[idx] - np.asarray(at, float), axis=1)
         return int(idx[np.argmin(d)])
 
-    def displacement_of(self, idx) -> np.ndarray:
-        return self.u.to_numpy()[np.asarray(idx, np.int64)]
+    def reference_position(self, idx) -> np.ndarray:
+        """X_a of particle idx (reference configuration)."""
+        return self._X0_np[int(idx)].copy()
+
+    def displacement_of(self, idx, at=None) -> np.ndarray:
+        """Displacement of particles ``idx``; with reference points ``at`` (one per particle), the
+        displacement of those material points, carried from each particle by its deformation gradient
+        (eq. [40], evaluated now): U(X) = U_a + (F_a - I)(X - X_a). That is exact for an affine
+        deformation (a rigid rotation included), so a probe on a body's corner reads the corner, not the
+        particle half a spacing inside it (at the gate's free end, rotated ~0.7 rad at its peak, the
+        two differ by ~1.5 mm vertically)."""
+        idx = np.asarray(idx, np.int64).reshape(-1)
+        if at is None:
+            return self.u.to_numpy()[idx]
+        k = len(idx)
+        if k == 0:
+            return np.zeros((0, 2))
+        if k not in self._probe_cache:
+            self._probe_cache[k] = (ti.field(ti.i32, k), ti.Vector.field(2, float, k), ti.Vector.field(2, float, k))
+        fi, fd, fo = self._probe_cache[k]
+        fi.from_numpy(idx.astype(np.int32))
+        fd.from_numpy(np.asarray(at, float).reshape(-1, 2) - self._X0_np[idx])
+        self._material_points(fi, fd, fo, k)
+        return fo.to_numpy()
+
+    @ti.kernel
+    def _material_points(self, fi: ti.template(), fd: ti.template(), fo: ti.template(), k: int):
+        for q in range(k):
+            a = fi[q]
+            F = self._deformation_gradient(a)
+            fo[q] = self._u_seen(a) + (F - ti.Matrix.identity(float, 2)) @ fd[q]
 
     def fluid_force(self, block_names) -> np.ndarray:
         """Net fluid load on each named body, sum of m f_fluid over its particles (the relaxed eq. [47]

@@ -129,6 +129,27 @@ def test_rigid_rotation_gives_zero_stress(scene_path):
     assert np.abs(sig).max() < 1e-9 * mu
 
 
+def test_a_solid_point_probe_reads_the_corner_of_a_rotated_body_not_the_particle_inside_it(scene_path):
+    """solid_point carries the nearest particle's displacement to the material point by its F: exact for a
+    rigid motion. The plate's corner (0.2, 0.01) has no particle on it (the 4 mm lattice's nearest is 2 mm
+    inside on each axis): that particle's own displacement misses the corner's by th x 2.8 mm."""
+    corner = [0.2, 0.01]
+    sim = _free_plate(scene_path, **{"probes.corner": {"kind": "solid_point", "body": "plate", "at": corner},
+                                     "probes.inner": {"kind": "solid_point", "body": "plate", "at": corner,
+                                                      "extrapolate": False}})
+    s = sim.solid
+    th, c = 0.6, np.array([0.003, -0.002])
+    R = np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]])
+    s.u.from_numpy(s._X0_np @ (R - np.eye(2)).T + c)
+    sim._probes.sample(sim.t, force=True)
+    p = sim.probes()
+    exact = (R - np.eye(2)) @ np.array(corner) + c
+    got = np.array([p["corner_ux"][-1], p["corner_uy"][-1]])
+    inner = np.array([p["inner_ux"][-1], p["inner_uy"][-1]])
+    assert np.abs(got - exact).max() < 1e-12
+    assert np.abs(inner - exact).max() > 1e-3  # the particle 2 mm inside on each axis
+
+
 def test_a_body_at_rest_stays_at_rest(scene_path):
     sim = Simulation.from_scene(scene_path("oscillating_plate"), render=False, overrides={
         "resolution.dx": DX, "solids.plate.initial_velocity": {"none": None}})
