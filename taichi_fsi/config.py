@@ -368,16 +368,17 @@ class FluidSolverConfig:
                             "unknown = kept in the solve (its row then sees only its few fluid neighbours, and its "
                             "pressure b/diag spikes: a spray particle next to it was shot off at 10-30 m/s in the dam break)",
                             choices=("dirichlet", "unknown"))
-    wet_fill: float = opt(0.0, "a wall / solid particle whose fluid kernel sum sum_b W reaches this multiple of a "
+    wet_fill: float = opt(2.5, "a wall / solid particle whose fluid kernel sum sum_b W reaches this multiple of a "
                           "submerged wall particle's (the lattice's half space) is wet whatever its fluid neighbours' classes: "
-                          "water packed into a corner is not a contact line (0 = off, the default). The baffle's upstream "
-                          "foot can trap itself: its fluid free surface because its walls are dry, its walls dry because its "
-                          "fluid is free surface, and at P = 0 under ~3 kPa of water the fluid packed in to 2.6-3.9 times the "
-                          "submerged value until a solid particle there left at 21 m/s. With 1.5 that start runs through and "
-                          "the dam break's impact spike fell from 451 to 14 kPa, but the switch of a packed pocket to an "
-                          "interior unknown is abrupt: in one of three elastic-gate starts it threw the gate open to 63 mm "
-                          "(docs/fluid.md, session 10). A submerged wall reads ~1.0-1.1, one at a contact line less", "",
-                          nonnegative)
+                          "water packed into a corner is not a contact line (0 = off). The baffle's upstream foot can trap "
+                          "itself: its fluid free surface because its walls are dry, its walls dry because its fluid is free "
+                          "surface, and at P = 0 under ~3 kPa of water the fluid packed in to 2.6-3.9 times the submerged value "
+                          "until a solid particle there left at 21 m/s (one baffle start in four without it). The default 2.5 "
+                          "acts on that packing only: every start of the baffle (four) and of the gate (three) runs through with "
+                          "it, the dam break's impact spike falls from 451 to 42 kPa with the same front, the still tank is "
+                          "unchanged. 1.5 is abrupt (a packed pocket switched to an interior unknown in one step threw one gate "
+                          "start open to 63 mm; docs/fluid.md, sessions 10 and 11). A submerged wall reads ~1.0-1.1, one at a "
+                          "contact line less", "", nonnegative)
     negative_pressure: str = opt("keep", "what happens to a negative solved pressure: keep (METHOD.md) or clip (P = max(P, 0) "
                                  "before the pressure gradient and the load on the solid: water carries no tension, and "
                                  "the period-2 flip-flop of particles squeezed between two boundaries (the gate's tip and "

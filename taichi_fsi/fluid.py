@@ -53,10 +53,11 @@ Choices where METHOD.md leaves room (documented here, as it asks):
   neighbours are mostly free surface (kernel-weighted ``1 - alpha`` > 1/2) is *dry*: it stays in the
   solve (it still stops fluid from entering the wall) but, from the next step on, it counts as air
   in div r and in the correction matrix, so a fluid particle at the contact line is free surface.
-  Optionally (``wet_fill`` > 0, off by default) a boundary particle whose fluid kernel sum reaches
-  ``wet_fill`` times a submerged one's is wet whatever its neighbours' classes: a corner can trap itself
-  dry, its fluid surface because its walls are dry and the reverse, and pack in at P = 0 (the baffle's
-  upstream foot, docs/fluid.md session 10; the switch is abrupt, hence off).
+  A boundary particle whose fluid kernel sum reaches ``wet_fill`` (default 2.5) times a submerged one's
+  is wet whatever its neighbours' classes: a corner can trap itself dry, its fluid surface because its
+  walls are dry and the reverse, and pack in at P = 0 (the baffle's upstream foot, docs/fluid.md
+  session 10). The switch is abrupt, so the threshold is set where only such packing reaches it (1.5
+  threw a gate start open; 0 turns it off).
   Wall rows get ``s_a = boundary_regularization * sum_b w_ab``: a pocket of fluid against a wall
   with no surface particle would otherwise make A singular (seen after the dam-break impact).
   ``wall_pressure: adami`` re-extrapolates the wall pressure for the gradient (Adami et al. 2012);
@@ -488,7 +489,7 @@ class FluidSolver:
         so a fluid particle at a wall's contact line is free surface. Unless its fluid kernel sum
         reaches ``wet_fill`` times a submerged wall particle's: fluid packed that densely is no contact
         line (a corner whose walls were dry because its fluid was surface, and the reverse, packed in;
-        only with ``wet_fill`` > 0). (Making dry particles
+        ``wet_fill`` = 0 turns this off). (Making dry particles
         Dirichlet P = 0 instead was tried: the still tank's contact line became unstable sooner.)
         Also sets the boundary's u* for the divergence (free slip, see below)."""
         for i in range(self.n):

@@ -357,13 +357,13 @@ def test_a_water_level_gauge_reads_the_column_under_it_not_the_spray_above_it():
     assert np.allclose(fs.water_level(gauges), [1.0 - dx, 0.75 - dx, 0.0], atol=1e-12)
 
 
-@pytest.mark.parametrize("fill", [1.5, 0.0])
+@pytest.mark.parametrize("fill", [2.5, 0.0])
 def test_water_packed_into_a_corner_wets_its_walls_even_where_it_reads_as_free_surface(fill):
     """The dry-wall rule reads the fluid neighbours' classes, and a fluid particle's class reads which walls
     are dry: a corner can trap itself (the baffle's upstream foot packed in at P = 0 to 2.6-3.9 times a
     submerged wall's kernel sum, session 10). Water packed to half its spacing into a tank's corner, every
-    fluid particle marked free surface: with fluid_solver.wet_fill = 1.5 the floor under it is wet (its
-    kernel sum is ~4 times a submerged wall's), with 0 (the rule without it) it stays dry."""
+    fluid particle marked free surface: with fluid_solver.wet_fill = 2.5 (the default) the floor under it is
+    wet (its kernel sum is ~4 times a submerged wall's), with 0 (the rule without it) it stays dry."""
     from taichi_fsi.fluid import Kind, PClass
     cfg = _box_scene(20, h_factor=1.2, walls=True, extra={
         "fluids": {"w": {"shape": {"box": {"min": [0, 0], "max": [0.4, 0.4]}}}},
