@@ -9,6 +9,9 @@ name: dam_break_elastic_gate
 benchmark: elastic_gate
 domain: {min: [-0.02, -0.02], max: [0.82, 0.60]}   # room above the tank for the spray
 resolution: {dx: 0.002}
+# the gate is 2 particles thick here: too soft (its columns come apart as it bends, ~3 % stretch at a 40 mm
+# opening); with resolution.solid_dx=0.00125 (4 particles) it bends like the beam and opens 38.6 mm, under
+# the 15 % bound (docs/fluid.md, session 11). The solid costs 16-45 s of the run either way.
 time: {end: 0.4, cfl: 0.2}
 gravity: [0.0, -9.81]
 fluids:
