@@ -4,14 +4,15 @@
 # stands on the floor. Tank 0.8 m long from the left wall (spray from under the gate reaches the
 # far wall of a 0.6 m tank at 0.34 s and escaped through its corner); the flow leaves through the
 # opening under the gate. Default dx = 2 mm (the 10-minute budget on 2 cores); the paper's 1 mm is
-# `--set resolution.dx=0.001` (about 2 s per step there: hours).
+# `--set "resolution={dx: 0.001}"` (water and gate at 1 mm; about 2 s per step there: hours).
 name: dam_break_elastic_gate
 benchmark: elastic_gate
 domain: {min: [-0.02, -0.02], max: [0.82, 0.60]}   # room above the tank for the spray
-resolution: {dx: 0.002}
-# the gate is 2 particles thick here: too soft (its columns come apart as it bends, ~3 % stretch at a 40 mm
-# opening); with resolution.solid_dx=0.00125 (4 particles) it bends like the beam and opens 38.6 mm, under
-# the 15 % bound (docs/fluid.md, session 11). The solid costs 16-45 s of the run either way.
+# the gate on a 1.25 mm lattice, 4 particles through its 5 mm: on the water's 2 mm lattice (2 particles, the
+# scene until session 11) its columns came apart as it bent (~3 % stretch at a 40 mm opening, its tip rising
+# less than an inextensible gate can) and it opened 43.5 mm; with 4 (or 5) particles it bends like the beam
+# and opens 38.6 mm (38.2), under #6's 15 % (docs/fluid.md, session 11). The solid costs ~30 s of the run.
+resolution: {dx: 0.002, solid_dx: 0.00125}
 time: {end: 0.4, cfl: 0.2}
 gravity: [0.0, -9.81]
 fluids:
@@ -24,9 +25,9 @@ solids:
     shape: {box: {min: [0.1, 0.0], max: [0.105, 0.079]}}
     clamp: {box: {min: [0.1, 0.079], max: [0.105, 0.085]}}
     material: {density: 1100, youngs_modulus: 12.0e6, poisson: 0.4}
-    # mass: shape (the default): the 2 x 39 particles of the 2 mm lattice cover 4 x 78 mm of the 5 x 79 mm gate
-    # and carry its full mass (each 1.266 x 1100 kg/m^3 x solid_dx^2); with the lattice's 79 % the gate peaked at
-    # 0.103 s and closed early
+    # mass: shape (the default): the 4 x 63 particles of the 1.25 mm lattice cover 5 x 78.75 mm of the 5 x 79 mm
+    # gate and carry its full mass (each 1.003 x 1100 kg/m^3 x solid_dx^2; on the 2 mm lattice 2 x 39 particles,
+    # 1.266 x: with that lattice's 79 % the gate peaked at 0.103 s and closed early)
 fluid_solver:
   pcg: {tol: 1.0e-4, max_iter: 500}
   # Skillen's row blend: with the gate's real mass (solids.gate.mass: shape, the default) and the scale blend

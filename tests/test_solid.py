@@ -278,13 +278,13 @@ def test_the_baffle_scenes_obstacle_bends_like_a_beam_at_the_scenes_solid_spacin
 
 @pytest.mark.parametrize("mass", ["shape", "lattice"])
 def test_the_gate_carries_the_mass_of_its_box_whatever_its_lattice_leaves_out(scene_path, mass):
-    """The 79 x 5 mm gate on its 2 mm lattice is 2 x 39 particles (3.12e-4 m^2 against the box's 3.95e-4).
+    """The 79 x 5 mm gate on a 2 mm lattice (the scene's until session 11) is 2 x 39 particles (3.12e-4 m^2 against the box's 3.95e-4).
     With solids.gate.mass: shape (the default) the body's momentum at a uniform velocity is
     density x box area x v, the gate's real mass; with lattice it is density x solid_dx^2 per particle,
     79 % of it."""
     v = np.array([0.3, -0.2])
     sim = Simulation.from_scene(scene_path("dam_break_elastic_gate"), render=False, overrides={
-        "fluids": {}, "walls": {}, "probes": {}, "time.end": 0.01, "solids.gate.mass": mass,
+        "fluids": {}, "walls": {}, "probes": {}, "time.end": 0.01, "solids.gate.mass": mass, "resolution.solid_dx": 0.002,
         "solids.gate.initial_velocity": {"uniform": {"value": v.tolist()}}})
     s = sim.solid
     box_mass = 1100.0 * 0.005 * 0.079
