@@ -60,10 +60,8 @@ class ProbeSet:
         every = cfg.output.probe_every
         self._every = every
         self._next_t = 0.0
-        self._solid_idx = np.array([i for _, i, _ in self._solid], dtype=np.int64)
-        # material points: the nearest particle's own reference position where extrapolate is off
-        self._solid_at = np.array([sim.solid.reference_position(i) if a is None else a for _, i, a in self._solid],
-                                  float).reshape(-1, 2) if self._solid else None
+        self._solid_slot = sim.solid.add_points([i for _, i, _ in self._solid], [a for _, _, a in self._solid]) \
+            if self._solid else None
         self._points = np.array([a for _, a, _ in self._pressure], float).reshape(-1, 2)
         self._methods = [m for _, _, m in self._pressure]
 
@@ -73,9 +71,8 @@ class ProbeSet:
         if self._every is not None:
             self._next_t = (np.floor(t / self._every + 1e-9) + 1) * self._every
         row = [t]
-        if len(self._solid_idx):
-            u = self.sim.solid.displacement_of(self._solid_idx, self._solid_at)
-            row += list(u.reshape(-1))
+        if self._solid_slot is not None:
+            row += list(self.sim.solid.point_displacements(self._solid_slot).reshape(-1))
         for _, block in self._front:
             row.append(self.sim.fluid.front(block))
         if len(self._points):

@@ -308,7 +308,7 @@ class SolidSolver:
         self.grid.build(self.X0, n, "solid particle")
         self._X0_np, self._block_np, self._clamped_np = x, blk, clamp
         self._mass_np = self._rho0_np[blk] * self.vol  # particle masses (momentum, fluid_force)
-        self._probe_cache = {}  # material-point probe fields by point count
+        self._point_sets = []  # material-point probe fields (add_points)
         ghost_of, mirror_of = mirror_partners(cfg, x, blk, clamp)
         mirror_blocks = [i for i, s in enumerate(cfg.solids.values()) if s.clamp_condition == "mirror"]
         elastic = ~((clamp != 0) & np.isin(blk, mirror_blocks))
@@ -551,30 +551,31 @@ class SolidSolver:
         d = np.linalg.norm(self._X0_np[idx] - np.asarray(at, float), axis=1)
         return int(idx[np.argmin(d)])
 
-    def reference_position(self, idx) -> np.ndarray:
-        """X_a of particle idx (reference configuration)."""
-        return self._X0_np[int(idx)].copy()
-
-    def displacement_of(self, idx, at=None) -> np.ndarray:
-        """Displacement of particles ``idx``; with reference points ``at`` (one per particle), the
-        displacement of those material points, carried from each particle by its deformation gradient
-        (eq. [40], evaluated now): U(X) = U_a + (F_a - I)(X - X_a). That is exact for an affine
-        deformation (a rigid rotation included), so a probe on a body's corner reads the corner, not the
-        particle half a spacing inside it (at the gate's free end, rotated ~0.7 rad at its peak, the
-        two differ by ~1.5 mm vertically)."""
+    def add_points(self, idx, at) -> int:
+        """Register material points for ``point_displacements``: one per particle ``idx[q]``, at the
+        reference point ``at[q]`` (None: the particle itself). The offsets X - X_a are uploaded once;
+        returns the slot to read them by."""
         idx = np.asarray(idx, np.int64).reshape(-1)
-        if at is None:
-            return self.u.to_numpy()[idx]
+        d = np.array([np.zeros(2) if a is None else np.asarray(a, float) - self._X0_np[i]
+                      for i, a in zip(idx, at)], float).reshape(-1, 2)
         k = len(idx)
+        fi, fd, fo = ti.field(ti.i32, max(k, 1)), ti.Vector.field(2, float, max(k, 1)), ti.Vector.field(2, float, max(k, 1))
+        if k:
+            fi.from_numpy(idx.astype(np.int32))
+            fd.from_numpy(d)
+        self._point_sets.append((fi, fd, fo, k))
+        return len(self._point_sets) - 1
+
+    def point_displacements(self, slot) -> np.ndarray:
+        """Displacement of the material points of ``slot`` (``add_points``), carried from each particle by
+        its deformation gradient (eq. [40], evaluated now): U(X) = U_a + (F_a - I)(X - X_a). That is exact
+        for an affine deformation (a rigid rotation included), so a probe on a body's corner reads the
+        corner, not the particle half a spacing inside it. Shape (k, 2)."""
+        fi, fd, fo, k = self._point_sets[slot]
         if k == 0:
             return np.zeros((0, 2))
-        if k not in self._probe_cache:
-            self._probe_cache[k] = (ti.field(ti.i32, k), ti.Vector.field(2, float, k), ti.Vector.field(2, float, k))
-        fi, fd, fo = self._probe_cache[k]
-        fi.from_numpy(idx.astype(np.int32))
-        fd.from_numpy(np.asarray(at, float).reshape(-1, 2) - self._X0_np[idx])
         self._material_points(fi, fd, fo, k)
-        return fo.to_numpy()
+        return fo.to_numpy()[:k]
 
     @ti.kernel
     def _material_points(self, fi: ti.template(), fd: ti.template(), fo: ti.template(), k: int):
