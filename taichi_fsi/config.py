@@ -441,6 +441,13 @@ class CouplingConfig:
                                "literal fluid U solid: adds solid-solid pair terms that cancel per body but load the wet "
                                "layer against the dry interior, which makes the surface particles ring)",
                                choices=("fluid", "fluid_and_solid"))
+    ppe_solid: str = opt("prescribed", "how the pressure solve sees a solid particle: prescribed (METHOD.md 5, the default: a moving "
+                         "wall at its step-start velocity; the water's added mass answers the solid one step late, which "
+                         "is why the load is relaxed, `relaxation`) or mobile (each wetted solid particle also moves with "
+                         "the pressure's change over the step as a free particle of its own mass, dv_s = -(dt/rho_s) "
+                         "sum_k V_k (p_k - p_k_old) grad W_sk: the added mass enters the solve, which stays symmetric "
+                         "positive definite, and a light body holds under the unrelaxed load; see coupling.py)",
+                         choices=("prescribed", "mobile"))
     relaxation: float = opt(0.1, "under-relaxation omega of the fluid load on the solid, f = omega f_new + (1 - omega) f_old "
                             "per fluid step (1: plain explicit coupling, unstable for light bodies: added-mass ratio "
                             "m_a/m_s > 1 needs omega < 4/(2 + m_a/m_s))", "", cfl_range)

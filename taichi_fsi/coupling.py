@@ -28,6 +28,18 @@ particles (their ``oid - solid_offset`` is the index in the SolidSolver). Per fl
    has unit gain at steady state, so the impulse given to the solid over a few steps equals the
    fluid's; it lags the load by ~ dt_F / omega (under a millisecond in the benchmarks).
 
+   ``coupling.ppe_solid: mobile`` takes the added mass into the solve instead. Each wetted solid
+   particle s moves, in the PPE, with the change of pressure over the step, as a free particle of its own
+   mass: dv_s = -(dt/rho_s) sum_k V_k (p_k - p_k_old) grad W_sk, and the fluid rows' divergence sees that
+   motion (FluidSolver._mobility: an extra symmetric positive semi-definite term of the matrix-free
+   operator, one more neighbour pass over the solid particles per CG iteration). The solid's real response
+   is still the sub-stepped one under the eq. [47] load; the solve only stops treating it as a wall of
+   fixed velocity, so the load can go unrelaxed (relaxation 1) where the prescribed solid needs a small
+   omega. The change, not the pressure itself: with p alone, a solid that its elastic forces hold still
+   would be taken to recede under the water's pressure every step (a light plate's static thrust came out
+   14 % low). Measured (docs/fluid.md, session 12): a 300 kg/m^3 plate, relaxation 1: prescribed blows up
+   within 0.03 s, mobile carries the thrust (tests/test_coupling.py).
+
 ``exchange()`` returns the net force the fluid exerts on the solids and the net force the solids
 exert on the fluid (pair sums from the same pressures), for the coupling test.
 """

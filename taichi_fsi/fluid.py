@@ -171,6 +171,8 @@ class FluidSolver:
         self.grad_form = fs.pressure_gradient
         self.kappa = float(fs.gradient_kappa)
         self.solid = solid  # coupling hook: unused until solid particles join as Kind.SOLID
+        # coupling.ppe_solid: mobile, the solid particles move by the pressure being solved (_mobility)
+        self.mobile = solid is not None and cfg.coupling.ppe_solid == "mobile"
         self.shift = None
         if cfg.shifting.scheme != "none":
             try:
@@ -222,6 +224,8 @@ class FluidSolver:
         self.d = ti.field(float, n)  # CG direction
         self.dn = ti.field(float, n)  # next direction (written by the apply loop, copied to d by the update loop)
         self.red = ti.field(float, 6)  # reductions, see _cg_block
+        # coupling.ppe_solid: mobile: sum_k V_k dn_k grad W_sk at each solid particle (zero elsewhere)
+        self.gs = ti.Vector.field(2, float, n) if self.mobile else None
         self.n_chunks = (n + RED_CHUNK - 1) // RED_CHUNK
         self.term = ti.Vector.field(2, float, n)  # per-particle terms of the dot products (summed in order)
         self.part = ti.Vector.field(2, float, self.n_chunks)  # their chunk sums
@@ -388,8 +392,42 @@ class FluidSolver:
             dj = 0.0
             if not self._dirichlet(cj):
                 dj = self.z[j] + acc.v[1] * self.d[j]
-            wab = -2.0 * self._vij(i, j) * rab.dot(grad_w(rab, self.h)) / (r2 + self.eta2)
+            gw = grad_w(rab, self.h)
+            wab = -2.0 * self._vij(i, j) * rab.dot(gw) / (r2 + self.eta2)
             acc.s += wab * (acc.v[0] - dj)
+            if ti.static(self.mobile):
+                if self.kind[i] == Kind.FLUID and self.kind[j] == Kind.SOLID:
+                    acc.s -= self.rho / self._solid_rho(j) * self.volume(j) * gw.dot(self.gs[j])
+
+    @ti.func
+    def _solid_rho(self, j):
+        """Density of the solid particle j (fluid-set index)."""
+        k = self.oid[j] - self.solid_offset
+        return self.solid.rho0[self.solid.block[k]]
+
+    @ti.func
+    def _pair_mob(self, i, j, acc: ti.template()):
+        rab = self.xs[i] - self.xs[j]
+        if self.kind[j] == Kind.FLUID and self._unknown(j) and rab.norm_sqr() < (SUPPORT * self.h) ** 2:
+            acc.v += self.volume(j) * (self.z[j] + acc.s * self.d[j]) * grad_w(rab, self.h)
+
+    @ti.func
+    def _mobility(self, beta, act):
+        """coupling.ppe_solid: mobile. The pressure being solved also moves each wetted solid particle s as a
+        free particle of its own mass, dv_s = -(dt/rho_s) sum_k V_k (p_k - p_k_old) grad W_sk (its fluid
+        neighbours' half of the eq. [47] load, the change over the step: _mobility_rhs), and the fluid rows
+        see that motion in their divergence: row i gains
+        B_i = -(rho/rho_s) sum_s V_s grad W_is . (sum_k V_k p_k grad W_sk). With equal fluid volumes B is
+        symmetric and x.Bx = (rho/rho_s) sum_s (V_s/V) |sum_k V x_k grad W_sk|^2 >= 0, so A + B stays SPD.
+        This pass stores sum_k V_k dn_k grad W_sk (dn = z + beta d, the direction the apply loop builds)
+        at each solid particle (act = 0: an inactive CG iteration, skipped): a top-level loop, called before
+        the apply loop."""
+        for i in range(self.n):
+            if act == 1 and self.kind[i] == Kind.SOLID:
+                acc = Sum(s=beta, v=ti.Vector.zero(float, 2))
+                if self.cls[i] != PClass.IDLE:
+                    self.grid.for_each_neighbor(i, self.xs[i], self._pair_mob, acc)
+                self.gs[i] = acc.v
 
     @ti.func
     def _pair_wallp(self, i, j, acc: ti.template()):
@@ -538,7 +576,32 @@ class FluidSolver:
     def _divergence(self, dt: float):
         """Right-hand side, Jacobi diagonal, and |b|^2 into red[3] (ordered sum)."""
         self._divergence_rows(dt)
+        if self.mobile:
+            self._mobility_rhs()
         self._reduce_into(3, -1)
+
+    @ti.kernel
+    def _mobility_rhs(self):
+        """coupling.ppe_solid: mobile. b += B p_old: the solid motion the solve sees is that of the pressure's
+        change over the step, -(dt/rho_s) G (p - p_old) (p_old: last step's pressure, the warm start). At
+        rest p = p_old: the static load is the prescribed scheme's (with B p alone the solve would take a
+        solid that its elastic forces hold still to recede under the water's pressure every step: a light
+        plate's static load came out 14 % low)."""
+        for i in range(self.n):
+            self.z[i] = self.p[i] if self._unknown(i) else 0.0
+        self._mobility(0.0, 1)
+        for i in range(self.n):
+            if self.kind[i] == Kind.FLUID and self._unknown(i):
+                acc = Sum(s=0.0, v=ti.Vector.zero(float, 2))
+                self.grid.for_each_neighbor(i, self.xs[i], self._pair_mob_rhs, acc)
+                self.b[i] += acc.s
+            self.term[i] = ti.Vector([self.b[i] ** 2, 0.0])
+
+    @ti.func
+    def _pair_mob_rhs(self, i, j, acc: ti.template()):
+        rab = self.xs[i] - self.xs[j]
+        if self.kind[j] == Kind.SOLID and self.cls[j] != PClass.IDLE and rab.norm_sqr() < (SUPPORT * self.h) ** 2:
+            acc.s -= self.rho / self._solid_rho(j) * self.volume(j) * grad_w(rab, self.h).dot(self.gs[j])
 
     @ti.kernel
     def _divergence_rows(self, dt: float):
@@ -633,6 +696,8 @@ class FluidSolver:
     @ti.kernel
     def _apply_rows(self, beta: float):
         """dn = z + beta d on unknowns; q = A dn; red[0] = dn . q (matrix-free, eq. [12])."""
+        if ti.static(self.mobile):
+            self._mobility(beta, 1)
         for i in range(self.n):
             if self._unknown(i):
                 self.term[i] = ti.Vector([self._apply_row(i, beta), 0.0])
@@ -705,6 +770,8 @@ class FluidSolver:
             else:
                 if self.red[4] != 0.0:
                     beta = self.red[1] / self.red[4]
+            if ti.static(self.mobile):
+                self._mobility(beta, act)
             for i in range(self.n):  # q = A (z + beta d)
                 if act == 1 and self._unknown(i):
                     self.term[i][0] = self._apply_row(i, beta)

@@ -8,7 +8,7 @@ from taichi_fsi.simulation import Simulation
 DX = 0.004
 
 
-def _tank_with_plate(E=2.0e6, depth=0.12, height=0.06, end=0.1, solid_dx=None, **extra):
+def _tank_with_plate(E=2.0e6, depth=0.12, height=0.06, end=0.1, solid_dx=None, rho_s=1000.0, **extra):
     """A 0.24 m wide tank, water `depth` deep on both sides of a clamped vertical plate in the middle
     (solid_dx: the plate's own particle spacing, finer than the water's)."""
     raw = {
@@ -19,7 +19,7 @@ def _tank_with_plate(E=2.0e6, depth=0.12, height=0.06, end=0.1, solid_dx=None, *
         "walls": {"tank": {"shape": {"box_outline": {"min": [0.0, 0.0], "max": [0.24, 0.2]}}, "open_top": True}},
         "solids": {"plate": {"shape": {"box": {"min": [0.108, 0.0], "max": [0.132, height]}},
                              "clamp": {"box": {"min": [0.108, -0.012], "max": [0.132, 0.0]}},
-                             "material": {"density": 1000.0, "youngs_modulus": E, "poisson": 0.3}}},
+                             "material": {"density": rho_s, "youngs_modulus": E, "poisson": 0.3}}},
         "probes": {"tip": {"kind": "solid_point", "body": "plate", "at": [0.108, height]}},
         "shifting": {"scheme": "paper"},  # without shifting the still contact lines slosh up within ~0.3 s
         "output": {"every": 0.05},
@@ -42,8 +42,22 @@ def test_a_clamped_plate_in_still_water_with_equal_depth_on_both_sides_stays_at_
 
 
 @pytest.mark.parametrize("solid_dx", [None, DX / 2])
-def test_fluid_force_on_the_solid_is_minus_the_solid_force_on_the_fluid_at_every_step(solid_dx):
-    sim = _tank_with_plate(end=1.0, solid_dx=solid_dx)
+def test_a_stiff_plate_in_a_tank_carries_the_hydrostatic_pressure_on_its_face(solid_dx):
+    """The plate's wetted face carries the hydrostatic gradient rho g and the same pressure as the
+    tank's rigid side wall at the same height (at this coarse dx the fluid solver itself reads about
+    rho g dx above rho g (depth - y) on every boundary, which is the fluid's resolution error).
+
+    The same run (one build and compile for three checks, to keep CI short) also shows:
+    - the net force the fluid exerts on the solid is minus the force the solid exerts on the fluid, to
+      rounding, at each of its first 15 steps (the pair forces of eq. [47] are equal and opposite);
+    - each probes.csv column holds its own probe when a pressure probe is listed before a solid point (the
+      columns once followed the scene's order while the values followed the kinds', so the tip's ux column
+      held the water's pressure)."""
+    depth, height = 0.12, 0.1
+    probes = {"p_mid": {"kind": "pressure", "at": [0.05, 0.06]},
+              "tip": {"kind": "solid_point", "body": "plate", "at": [0.108, height]}}
+    sim = _tank_with_plate(E=2.0e8, depth=depth, height=height, end=0.05, solid_dx=solid_dx, probes=probes)
+    sdx = solid_dx or DX
     worst = 0.0
     for _ in range(15):
         sim.step()
@@ -52,16 +66,6 @@ def test_fluid_force_on_the_solid_is_minus_the_solid_force_on_the_fluid_at_every
         assert scale > 0
         worst = max(worst, np.abs(f_fs + f_sf).max() / scale)
     assert worst < 1e-10
-
-
-@pytest.mark.parametrize("solid_dx", [None, DX / 2])
-def test_a_stiff_plate_in_a_tank_carries_the_hydrostatic_pressure_on_its_face(solid_dx):
-    """The plate's wetted face carries the hydrostatic gradient rho g and the same pressure as the
-    tank's rigid side wall at the same height (at this coarse dx the fluid solver itself reads about
-    rho g dx above rho g (depth - y) on every boundary, which is the fluid's resolution error)."""
-    depth = 0.12
-    sim = _tank_with_plate(E=2.0e8, depth=depth, height=0.1, end=0.05, solid_dx=solid_dx)
-    sdx = solid_dx or DX
     sim.run()
     assert sim.status == "ok", sim.message
     parts = sim.particles()
@@ -74,20 +78,10 @@ def test_a_stiff_plate_in_a_tank_carries_the_hydrostatic_pressure_on_its_face(so
     p_wall = np.interp(y, w["x"][wall, 1][np.argsort(w["x"][wall, 1])], w["p"][wall][np.argsort(w["x"][wall, 1])])
     assert np.abs(p - p_wall).mean() < 0.03 * 1000 * 9.81 * depth
     assert np.abs(p - 1000 * 9.81 * (depth - y)).max() < 0.08 * 1000 * 9.81 * depth
-
-
-def test_probe_columns_hold_their_own_values_whatever_order_the_scene_lists_them_in():
-    """A pressure probe listed before a solid point: each probes.csv column carries its own probe
-    (the columns once followed the scene's order while the values followed the kinds' order, so the
-    tip's ux column held the water's pressure)."""
-    probes = {"p_mid": {"kind": "pressure", "at": [0.05, 0.06]},
-              "tip": {"kind": "solid_point", "body": "plate", "at": [0.108, 0.06]}}
-    sim = _tank_with_plate(E=2.0e8, end=0.01, probes=probes)
-    sim.run()
     pr = sim.probes()
     assert list(pr) == ["t", "tip_ux", "tip_uy", "p_mid"]
     assert np.abs(pr["tip_ux"]).max() < 1e-4  # a stiff plate at rest: metres, not pascals
-    assert pr["p_mid"][-1] == pytest.approx(1000 * 9.81 * (0.12 - 0.06), rel=0.1)
+    assert pr["p_mid"][-1] == pytest.approx(1000 * 9.81 * (depth - 0.06), rel=0.1)
 
 
 def test_a_fluid_force_probe_reads_the_hydrostatic_thrust_on_a_stiff_dam():
@@ -107,3 +101,42 @@ def test_a_fluid_force_probe_reads_the_hydrostatic_thrust_on_a_stiff_dam():
     assert pr["load_fx"][late].mean() == pytest.approx(thrust, rel=0.05)
     assert np.abs(pr["load_fy"][late]).max() < 0.01 * thrust
     assert pr["load_fx"][0] == 0.0  # sampled before the first solve: no load yet
+
+
+def _light_plate(ppe_solid, end):
+    """A light soft plate (300 kg/m^3, 2 MPa) with water 0.08 m deep on its left, the load unrelaxed
+    (coupling.relaxation 1): the water's added mass is several times the plate's."""
+    depth = 0.08
+    return _tank_with_plate(E=2.0e6, depth=depth, height=0.1, end=end, solid_dx=DX / 2, rho_s=300.0,
+                            fluids={"left": {"shape": {"box": {"min": [0.0, 0.0], "max": [0.108, depth]}}}},
+                            probes={"load": {"kind": "fluid_force", "body": "plate"}},
+                            coupling={"ppe_solid": ppe_solid, "relaxation": 1.0})
+
+
+def test_a_light_plate_under_an_unrelaxed_load_blows_up_with_a_prescribed_solid_and_holds_with_a_mobile_one():
+    """coupling.ppe_solid. Prescribed (the solid a moving wall at its step-start velocity): the water's
+    added mass answers the plate's motion one step late and the explicit load blows up within ~0.03 s
+    (the reason for coupling.relaxation). Mobile (the wetted solid particles move by the pressure being
+    solved): it runs, and the water's thrust on the plate averages rho g d^2 / 2 (measured 29.3 N/m over
+    0.04-0.1 s, the plate swinging about its static deflection; prescribed with relaxation 0.1: 30.2).
+    The same run checks that the mobile operator stays symmetric and positive on random vectors over the
+    unknowns (its solid term couples two fluid rows through a solid particle: a one-sided or mis-signed
+    term shows here)."""
+    sim = _light_plate("prescribed", 0.05)
+    sim.run()
+    assert sim.status == "unstable"
+    sim = _light_plate("mobile", 0.1)
+    sim.run()
+    assert sim.status == "ok", sim.message
+    pr = sim.probes()
+    late = pr["t"] >= 0.04
+    assert pr["load_fx"][late].mean() == pytest.approx(0.5 * 1000 * 9.81 * 0.08 ** 2, rel=0.1)
+    fs = sim.fluid
+    unknown = np.isin(fs.cls.to_numpy()[:fs.n], [0, 1, 3])
+    assert (fs.kind.to_numpy()[:fs.n][unknown] == 2).sum() > 20  # the wetted face is in the solve
+    rng = np.random.default_rng(3)
+    a, b = rng.normal(size=(2, fs.n)) * unknown
+    Aa, Ab = fs.apply_operator(a), fs.apply_operator(b)
+    assert abs(b @ Aa - a @ Ab) < 1e-10 * abs(b @ Aa)
+    assert a @ Aa > 0 and b @ Ab > 0
+    assert np.abs(fs.gs.to_numpy()).max() > 0  # the mobility pass saw the face
