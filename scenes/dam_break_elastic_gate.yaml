@@ -34,7 +34,11 @@ fluid_solver:
   # the run blew up at 0.153 s (a water pocket under the closing gate at +108 / -34 / +688 kPa on
   # successive steps); with row it holds (docs/fluid.md, session 9)
   free_surface: {blend: row}
-coupling: {relaxation: 0.03}         # added mass near the free end needs omega < 2 / (1 + m_a/m_s): 0.1 failed at 0.047 s, 0.05 at 0.048 s
+# the gate's particles move with the pressure's change inside the solve (the added mass is in the PPE), so the load
+# goes unrelaxed. With the prescribed solid (METHOD.md 5, the scenes until session 11) the added mass near the free
+# end needs the load relaxed: omega 0.1 failed at 0.047 s, 0.05 at 0.048 s, 0.03 ran (38.6 mm) but failed at step 11
+# at the 1.5 mm water spacing, where this runs (39.6 mm); docs/fluid.md, session 12
+coupling: {ppe_solid: mobile, relaxation: 1.0}
 probes:
   gate_tip: {kind: solid_point, body: gate, at: [0.105, 0.0]}
 output:

@@ -407,6 +407,7 @@ class FluidSolver:
 
     @ti.func
     def _pair_mob(self, i, j, acc: ti.template()):
+        # acc.v += V_j dn_j grad W_ij over fluid unknowns j, dn = z + beta d (acc.s carries beta)
         rab = self.xs[i] - self.xs[j]
         if self.kind[j] == Kind.FLUID and self._unknown(j) and rab.norm_sqr() < (SUPPORT * self.h) ** 2:
             acc.v += self.volume(j) * (self.z[j] + acc.s * self.d[j]) * grad_w(rab, self.h)
