@@ -577,11 +577,9 @@ class FluidSolver:
     def _divergence(self, dt: float):
         """Right-hand side, Jacobi diagonal, and |b|^2 into red[3] (ordered sum)."""
         self._divergence_rows(dt)
-        if self.mobile:
-            self._mobility_rhs()
         self._reduce_into(3, -1)
 
-    @ti.kernel
+    @ti.func
     def _mobility_rhs(self):
         """coupling.ppe_solid: mobile. b += B p_old: the solid motion the solve sees is that of the pressure's
         change over the step, -(dt/rho_s) G (p - p_old) (p_old: last step's pressure, the warm start). At
@@ -596,7 +594,6 @@ class FluidSolver:
                 acc = Sum(s=0.0, v=ti.Vector.zero(float, 2))
                 self.grid.for_each_neighbor(i, self.xs[i], self._pair_mob_rhs, acc)
                 self.b[i] += acc.s
-            self.term[i] = ti.Vector([self.b[i] ** 2, 0.0])
 
     @ti.func
     def _pair_mob_rhs(self, i, j, acc: ti.template()):
@@ -650,6 +647,8 @@ class FluidSolver:
                 if acc.n_surf > 0:
                     self.near_fs[i] = 1
                 self.diag[i] = ti.max(acc.diag + extra, 1e-30)
+        if ti.static(self.mobile):
+            self._mobility_rhs()  # top-level loops of their own, after every row's b
         for i in range(self.n):
             self.term[i] = ti.Vector([self.b[i] ** 2, 0.0])  # b = 0 off the unknowns; red[3]: _reduce_into
 

@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 
 from taichi_fsi.config import build_scene
+from taichi_fsi.fluid import Kind
 from taichi_fsi.simulation import Simulation
 
 DX = 0.004
@@ -133,7 +134,7 @@ def test_a_light_plate_under_an_unrelaxed_load_blows_up_with_a_prescribed_solid_
     assert pr["load_fx"][late].mean() == pytest.approx(0.5 * 1000 * 9.81 * 0.08 ** 2, rel=0.1)
     fs = sim.fluid
     unknown = np.isin(fs.cls.to_numpy()[:fs.n], [0, 1, 3])
-    assert (fs.kind.to_numpy()[:fs.n][unknown] == 2).sum() > 20  # the wetted face is in the solve
+    assert (fs.kind.to_numpy()[:fs.n][unknown] == int(Kind.SOLID)).sum() > 20  # the wetted face is in the solve
     rng = np.random.default_rng(3)
     a, b = rng.normal(size=(2, fs.n)) * unknown
     Aa, Ab = fs.apply_operator(a), fs.apply_operator(b)
