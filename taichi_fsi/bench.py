@@ -41,8 +41,14 @@ CASES = {
                               options={"default": [], "f32": []}, precision={"f32": "f32"},
                               quick_dxs=(0.004, 0.002), quick_end=0.6),
     "dam_break": Case("dam_break", "front_rms_error", (0.0073, 0.00487, 0.00365), 0.27,
-                      options={"no_shift": ["shifting.scheme=none"], "paper_shift": ["shifting.scheme=paper"]},
+                      options={"no_shift": ["shifting.scheme=none"],
+                               "paper_shift_two_level": ["shifting.scheme=paper"],  # the scene
+                               "paper_shift_jacobi": ["shifting.scheme=paper", "fluid_solver.pcg.preconditioner=jacobi"]},
                       quick_dxs=(0.0073, 0.00487), quick_end=0.25),
+    # speed only: SPlisHSPlasH's 2D dam-break geometry at its 0.02 m spacing (the benchmark issue's DFSPH figure)
+    "dam_break_dfsph": Case("dam_break_dfsph", "none", (0.02,), 0.5,
+                            options={"two_level": [], "jacobi": ["fluid_solver.pcg.preconditioner=jacobi"]},
+                            quick_dxs=(0.02,)),
     "hydrostatic": Case("hydrostatic", "p_bottom_error", (0.02, 0.01), 1.0, quick_dxs=(0.02,), quick_end=0.5),
 }
 
@@ -96,8 +102,8 @@ def row_from_summary(case, opt, prec, dx, s):
            "particles": sum(p.values()), "fluid": p.get("fluid", 0), "wall": p.get("wall", 0),
            "solid": p.get("solid", 0), "sim_time": sim_t, "steps": s.get("steps"),
            "solid_substeps": s.get("solid_substeps"), "status": s.get("status"), "wall_s": wall,
-           "compile_s": comp, "wall_warm_s": warm, "neighbors_s": tm.get("neighbors", 0.0),
-           "pcg_s": tm.get("pcg", 0.0), "solid_s": tm.get("solid", 0.0), "render_s": tm.get("render", 0.0),
+           "compile_s": comp, "wall_warm_s": warm, "neighbors_s": tm.get("fluid_rebuild", 0.0),
+           "pcg_s": tm.get("fluid_pcg", 0.0), "solid_s": tm.get("solid", 0.0), "render_s": tm.get("render", 0.0),
            "render_share": tm.get("render", 0.0) / wall if wall else 0.0,
            "particle_steps_per_s": psteps / warm,
            "us_per_particle_sim_s": 1e6 * warm / max(n_moving * sim_t, 1e-12),
@@ -163,6 +169,8 @@ def pareto_plot(out, scene, rows, metric):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    if not any(metric in r and r.get("status") == "ok" for r in rows):
+        return None  # a speed-only case (no error metric): rows in results.csv, no plot
     fig, ax = plt.subplots(figsize=(6, 4.2), dpi=110)
     for opt in sorted({r["option_set"] for r in rows}):
         pts = sorted([(float(r["wall_warm_s"]) - float(r["render_s"]), abs(float(r[metric])), float(r["dx"])) for r in rows

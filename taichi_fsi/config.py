@@ -303,7 +303,9 @@ def lattice_count(length: float, dx: float) -> int:
 class PCGConfig:
     tol: float = opt(1.0e-6, "relative residual tolerance |r| / |b|", "", positive)
     max_iter: int = opt(1000, "iteration cap; reaching it without converging is reported (summary pcg.not_converged)", "", at_least_one)
-    preconditioner: str = opt("jacobi", "preconditioner", choices=("jacobi", "none"))
+    preconditioner: str = opt("jacobi", "preconditioner: jacobi (METHOD.md 2), two_level (Jacobi plus an exact "
+                              "coarse correction on the neighbour grid's cells, taichi_fsi/coarse.py: several times "
+                              "fewer iterations), none", choices=("jacobi", "two_level", "none"))
     warm_start: bool = opt(True, "start from the previous step's pressure")
 
 

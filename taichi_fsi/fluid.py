@@ -12,8 +12,12 @@ The step (``FluidSolver.step``), with r^n, u^n the state at the start:
    the intermediate velocity ``u* = u^n + dt (nu_eff lap u^n + g)`` (Morris, eq. [11]); with
    Smagorinsky (eq. [3]) ``nu_t`` needs a velocity gradient first, so viscosity is a second pass
 3. PPE ``-lap P = -(rho/dt) div u*`` (eqs. [12, 17, 20]) with ``div u*`` from the corrected
-   gradient; solved by Jacobi-preconditioned CG, matrix-free (the operator is a neighbour loop),
-   warm-started from the last pressure
+   gradient; solved by preconditioned CG, matrix-free (the operator is a neighbour loop over the
+   rows' neighbours as the right-hand side's pass recorded them, ``neighbors.PairList``; the pair
+   weights are recomputed from the positions at every product), warm-started from the last pressure.
+   Preconditioner (``fluid_solver.pcg.preconditioner``): ``jacobi`` by default, METHOD.md's
+   baseline; ``two_level`` adds an exact coarse solve on the grid's cells (``taichi_fsi.coarse``),
+   6-9 times fewer iterations, which every shipped scene uses (docs/fluid.md, session 13)
 4. free-surface blend (eq. [21]), see below
 5. correct ``u^{n+1} = u* - dt/rho grad P`` with the symmetric gradient (eqs. [8, 10, 18])
 6. advect ``r^{n+1} = r^n + dt (u^n + u^{n+1}) / 2`` (eq. [19])
@@ -92,8 +96,8 @@ import numpy as np
 import taichi as ti
 
 from .config import PRESSURE_PROBE_METHODS
-from .neighbors import CellGrid, DomainError
-from .sph_kernel import SUPPORT, dw_dr_np, grad_w, w, w_np
+from .neighbors import CellGrid, PairList, DomainError
+from .sph_kernel import SUPPORT, dw_dr_np, grad_w, r_dw_dr, w, w_np
 
 
 class Kind(IntEnum):
@@ -115,7 +119,7 @@ class PClass(IntEnum):
 
 Geo = ti.types.struct(div_r=float, M=ti.types.matrix(2, 2, float), G=ti.types.matrix(2, 2, float),
                       lap_u=ti.types.vector(2, float), sigma=float)
-Div = ti.types.struct(div=float, diag=float, bdir=float, n_surf=ti.i32, near=float)
+Div = ti.types.struct(div=float, diag=float, bdir=float, n_surf=ti.i32, near=float, cnt=ti.i32)
 Sum = ti.types.struct(s=float, v=ti.types.vector(2, float))
 CG_BLOCK = 1  # CG iterations per kernel launch (unrolled: 4 cost 35 s of compile time, 1 costs ~9 s)
 # Dot products of the PCG are summed in a fixed order: each particle's term into a field, chunks of
@@ -149,7 +153,8 @@ class FluidSolver:
         self.fs_threshold = float(fs.free_surface.threshold)
         self.fs_width = float(fs.free_surface.blend_width)
         self.correct = bool(fs.kernel_correction)
-        self.jacobi = fs.pcg.preconditioner == "jacobi"
+        self.jacobi = fs.pcg.preconditioner in ("jacobi", "two_level")
+        self.two_level = fs.pcg.preconditioner == "two_level"
         self.turbulent = fs.turbulence.model == "smagorinsky"
         self.smag = (fs.turbulence.z * self.h) ** 2
         self.pcg_tol = float(fs.pcg.tol)
@@ -237,6 +242,14 @@ class FluidSolver:
         self.wall_inner = ti.field(ti.i32, max(self.n_wall, 1))
         lo, hi = cfg.domain.min, cfg.domain.max
         self.grid = CellGrid(lo, hi, SUPPORT * self.h, n)
+        # the PPE rows' neighbours, recorded by _divergence_rows and walked by every CG product; sized
+        # for twice the lattice count inside the support at the finest spacing (a row with more uses the grid)
+        dmin = min(self.dx, float(cfg.solid_dx)) if solid is not None else self.dx
+        self.pairs = PairList(n, int(math.ceil(2.0 * math.pi * (SUPPORT * self.h / dmin) ** 2)) + 8)
+        self.coarse = None
+        if self.two_level:
+            from .coarse import CellCoarse
+            self.coarse = CellCoarse(self)
         self._probe_cache = {}
         self.coupling = None
         if solid is not None:  # METHOD.md 5: solid particles as a moving boundary
@@ -371,7 +384,9 @@ class FluidSolver:
                 acc.div += self.volume(j) * (self.us[j] - self.us[i]).dot(gc)
             cj = self.cls[j]
             if cj != PClass.IDLE:
-                wab = -2.0 * self._vij(i, j) * rab.dot(gw) / (r2 + self.eta2)
+                self.pairs.put(i, acc.cnt, j)  # the pairs of row i that _pair_apply acts on
+                acc.cnt += 1
+                wab = self._wab(i, j, r2)
                 acc.diag += wab
                 if self._dirichlet(cj):
                     acc.bdir += wab * self.p[j]  # Dirichlet value (0 in a run; tests set others)
@@ -392,12 +407,16 @@ class FluidSolver:
             dj = 0.0
             if not self._dirichlet(cj):
                 dj = self.z[j] + acc.v[1] * self.d[j]
-            gw = grad_w(rab, self.h)
-            wab = -2.0 * self._vij(i, j) * rab.dot(gw) / (r2 + self.eta2)
-            acc.s += wab * (acc.v[0] - dj)
+            acc.s += self._wab(i, j, r2) * (acc.v[0] - dj)
             if ti.static(self.mobile):
                 if self.kind[i] == Kind.FLUID and self.kind[j] == Kind.SOLID:
+                    gw = grad_w(rab, self.h)
                     acc.s -= self.rho / self._solid_rho(j) * self.volume(j) * gw.dot(self.gs[j])
+
+    @ti.func
+    def _wab(self, i, j, r2):
+        """PPE pair weight w_ab = -2 V_ab r dW/dr / (r^2 + eta^2) >= 0 (the Laplacian of eq. [12]; V_ab: _vij)."""
+        return -2.0 * self._vij(i, j) * r_dw_dr(ti.sqrt(r2), self.h) / (r2 + self.eta2)
 
     @ti.func
     def _solid_rho(self, j):
@@ -426,7 +445,9 @@ class FluidSolver:
         for i in range(self.n):
             if act == 1 and self.kind[i] == Kind.SOLID:
                 acc = Sum(s=beta, v=ti.Vector.zero(float, 2))
-                if self.cls[i] != PClass.IDLE:
+                if self._unknown(i):  # its listed neighbours hold every fluid unknown near it
+                    self.pairs.for_each(i, self.xs[i], self.grid, self._pair_mob, acc)
+                elif self.cls[i] != PClass.IDLE:  # dry (Dirichlet): no list of its own
                     self.grid.for_each_neighbor(i, self.xs[i], self._pair_mob, acc)
                 self.gs[i] = acc.v
 
@@ -611,8 +632,9 @@ class FluidSolver:
                 self.b[i] = 0.0
                 self.diag[i] = 1.0
             else:
-                acc = Div(div=0.0, diag=0.0, bdir=0.0, n_surf=0, near=0.0)
+                acc = Div(div=0.0, diag=0.0, bdir=0.0, n_surf=0, near=0.0, cnt=0)
                 self.grid.for_each_neighbor(i, self.xs[i], self._pair_div, acc)
+                self.pairs.close(i, acc.cnt)
                 bi = -self.rho / dt * acc.div * (self.volume(i) / self.V) + acc.bdir  # row scaled by V_i / V
                 extra = 0.0
                 if c == PClass.BOUNDARY:
@@ -656,8 +678,9 @@ class FluidSolver:
     def volume(self, j):
         """Volume of particle j: V = dx^2, a solid particle's solid_dx^2 (the one place it is decided)."""
         v = self.V
-        if self.kind[j] == Kind.SOLID:
-            v = self.Vs
+        if ti.static(self.n_solid > 0):  # fluid-only scenes: a constant, no lookup
+            if self.kind[j] == Kind.SOLID:
+                v = self.Vs
         return v
 
     @ti.func
@@ -683,7 +706,7 @@ class FluidSolver:
         di = self.z[i] + beta * self.d[i]
         self.dn[i] = di
         acc = Sum(s=0.0, v=ti.Vector([di, beta]))
-        self.grid.for_each_neighbor(i, self.xs[i], self._pair_apply, acc)
+        self.pairs.for_each(i, self.xs[i], self.grid, self._pair_apply, acc)
         acc.s += self.dshift[i] * di
         self.q[i] = acc.s
         return di * acc.s
@@ -708,7 +731,7 @@ class FluidSolver:
 
     @ti.func
     def _sum_terms(self):
-        """Chunk sums of the per-particle terms, each chunk in particle order (a top-level loop: parallel)."""
+        """Chunk sums of the per-particle terms, each chunk by one thread in an order fixed at compile time (a top-level loop: parallel)."""
         for c in range(self.n_chunks):
             s = ti.Vector([0.0, 0.0])
             for i in range(c * RED_CHUNK, ti.min((c + 1) * RED_CHUNK, self.n)):
@@ -745,15 +768,29 @@ class FluidSolver:
         """r = b - q (q = A p0), z = M^-1 r; red[1] = r.z, red[2] = r.r."""
         for i in range(self.n):
             if self._unknown(i):
-                ri = self.b[i] - self.q[i]
-                self.r[i] = ri
-                zi = ri / self.diag[i] if ti.static(self.jacobi) else ri
+                self.r[i] = self.b[i] - self.q[i]
+        if ti.static(self.two_level):
+            self.coarse.correct(1)
+        for i in range(self.n):
+            if self._unknown(i):
+                ri = self.r[i]
+                zi = self._precondition(i, ri)
                 self.z[i] = zi
                 self.term[i] = ti.Vector([ri * ri, ri * zi])  # as _cg_block's update loop writes them
             else:
                 self.r[i] = 0.0
                 self.z[i] = 0.0
                 self.term[i] = ti.Vector([0.0, 0.0])  # stays 0 for the whole solve (the unknowns are fixed)
+
+    @ti.func
+    def _precondition(self, i, ri):
+        """z_i = (M^-1 r)_i: Jacobi r_i / A_ii, plus the coarse correction (two_level, after coarse.correct)."""
+        zi = ri
+        if ti.static(self.jacobi):
+            zi = ri / self.diag[i]
+        if ti.static(self.two_level):
+            zi += self.coarse.value(i)
+        return zi
 
     @ti.kernel
     def _cg_block(self, first: ti.i32, tol2: float, max_iter: ti.i32):
@@ -791,10 +828,19 @@ class FluidSolver:
                     self.p[i] += alpha * dn
                     ri = self.r[i] - alpha * self.q[i]
                     self.r[i] = ri
-                    zi = ri / self.diag[i] if ti.static(self.jacobi) else ri
-                    self.z[i] = zi
-                    self.term[i][1] = ri * zi
+                    if ti.static(not self.two_level):
+                        zi = self._precondition(i, ri)
+                        self.z[i] = zi
+                        self.term[i][1] = ri * zi
                     self.term[i][0] = ri * ri
+            if ti.static(self.two_level):  # the coarse part needs every r first
+                self.coarse.correct(act)
+                for i in range(self.n):
+                    if act == 1 and self._unknown(i):
+                        ri = self.r[i]
+                        zi = self._precondition(i, ri)
+                        self.z[i] = zi
+                        self.term[i][1] = ri * zi
             self._sum_terms()  # (inactive: the terms are unchanged, so are r.z and r.r)
             for _ in range(1):
                 t = self._total()
@@ -919,9 +965,11 @@ class FluidSolver:
         self.grid.permute(self._state, self.n)
 
     def solve_pressure(self):
-        """Jacobi-PCG on A p = b over the unknowns, warm-started from p. Returns (iters, rel_res, ok)."""
+        """PCG on A p = b over the unknowns, warm-started from p. Returns (iters, rel_res, ok)."""
         if not self.warm:
             self._zero_unknowns()
+        if self.coarse is not None:
+            self.coarse.prepare()  # A_c of this step's rows, factorised (Jacobi alone if it cannot be)
         self._copy(self.p, self.z)
         self._apply(0.0)  # q = A p0 (d is irrelevant with beta = 0)
         self._residual0()

@@ -11,6 +11,14 @@ Cells are squares of side = the kernel support 2h over the scene domain. ``build
 Owners of particle fields then permute them with :meth:`CellGrid.permute` so that the particles of
 each cell are contiguous in memory; after that a neighbour visit walks 3x3 contiguous ranges.
 :meth:`for_each_neighbor` is the single neighbour-visiting helper that every operator uses.
+
+:class:`PairList` caches, for one step, the neighbours a row visits, as found by
+:meth:`CellGrid.for_each_neighbor` in one of its passes (the pressure solve records them while it
+builds the right-hand side), so that a loop repeated many times with the same positions (the PCG's
+operator, once per iteration) walks ~18 listed neighbours instead of the ~52 candidates of the 3x3
+cells. Only indices are stored, never pair weights: the operator is still evaluated from the
+positions at every product (matrix-free). A row with more neighbours than the list holds falls back
+to the grid, in the same visiting order, so results are the same bit for bit either way.
 """
 
 import math
@@ -136,6 +144,52 @@ class CellGrid:
                 flat = cx * self.ny + cy
                 for j in range(self.cell_start[flat], self.cell_start[flat + 1]):
                     task(i, j, ret)
+
+
+@ti.data_oriented
+class PairList:
+    """Per-step list of each row's neighbours (indices into the grid's cell order).
+
+    A pass over the grid records row i's neighbours with :meth:`put` (k = the row's running count)
+    and ends the row with :meth:`close`; :meth:`for_each` then visits them in the recorded order. A
+    row with more than ``per_row`` neighbours is closed with its full count and visited through the
+    grid instead (:meth:`overflowed` counts those rows), so nothing is ever dropped."""
+
+    def __init__(self, capacity: int, per_row: int):
+        self.per_row = max(1, int(per_row))
+        self.count = ti.field(ti.i32, max(1, int(capacity)))
+        self.index = ti.field(ti.i32, (max(1, int(capacity)), self.per_row))  # row-major: a row is contiguous
+
+    @ti.func
+    def put(self, i, k, j):
+        if k < self.per_row:
+            self.index[i, k] = j
+
+    @ti.func
+    def close(self, i, k):
+        self.count[i] = k
+
+    @ti.func
+    def for_each(self, i, xi, grid: ti.template(), task: ti.template(), ret: ti.template()):
+        """task(i, j, ret) for the recorded neighbours j of row i (the grid's visit if it overflowed)."""
+        c = self.count[i]
+        if c <= self.per_row:
+            for k in range(c):
+                task(i, self.index[i, k], ret)
+        else:
+            grid.for_each_neighbor(i, xi, task, ret)
+
+    @ti.kernel
+    def _overflowed(self, n: ti.i32) -> ti.i32:
+        m = 0
+        for i in range(n):
+            if self.count[i] > self.per_row:
+                m += 1
+        return m
+
+    def overflowed(self, n: int) -> int:
+        """Rows among the first n whose last recording overflowed the list."""
+        return int(self._overflowed(n))
 
 
 def brute_force_pairs(x: np.ndarray, radius: float):

@@ -467,7 +467,10 @@ class Simulation:
             "stages": self.stages, "h": self.cfg.h, "dx": self.cfg.dx,
             "pcg": {"mean_iters": float(it.mean()) if len(it) else 0.0,
                     "max_iters": int(it.max()) if len(it) else 0,
-                    "not_converged": self.pcg_not_converged},
+                    "not_converged": self.pcg_not_converged,
+                    "preconditioner": self.cfg.fluid_solver.pcg.preconditioner if self.fluid else None,
+                    # two_level: steps whose coarse solve could not be set up (Jacobi alone then)
+                    "coarse_fallbacks": self.fluid.coarse.fallbacks if self.fluid and self.fluid.coarse else 0},
             "timers_s": dict(self.timers), "metrics": metrics,
             "warnings": list(self.warnings), "wall_penetration_checks": self.wall_penetration_checks,
             "particle_energy_checks": self.particle_energy_checks,

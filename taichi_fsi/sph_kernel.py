@@ -51,6 +51,20 @@ def grad_w(rab, h):
     return g
 
 
+@ti.func
+def r_dw_dr(r, h):
+    """r dW/dr (<= 0), the pair weight of the SPH Laplacian (rab . grad W = r dW/dr) without the
+    division by r: one branch on q and no division where h is a compile-time constant."""
+    q = r * (1.0 / h)
+    a = 15.0 / (7.0 * math.pi * h * h)
+    res = 0.0
+    if q < 1.0:
+        res = a * q * q * (1.5 * q - 2.0)
+    elif q < 2.0:
+        res = -0.5 * a * q * (2.0 - q) ** 2
+    return res
+
+
 # numpy twins, for set-up constants and tests (not used in the time loop)
 def dw_dr_np(r, h):
     q = np.asarray(r, dtype=float) / h

@@ -89,11 +89,14 @@ def test_pcg_solves_manufactured_poisson_and_error_falls_with_dx():
     assert e2 < 0.5 * e1, (e1, e2)
 
 
-def test_the_pcg_dot_products_are_summed_in_particle_order():
-    """r.r and r.z of the PCG are the sums of the per-particle terms in a fixed order (chunks of
-    RED_CHUNK particles, in particle order, then the chunks in order), bit for bit: a parallel
-    atomic sum adds in the order the threads run, and two runs of the elastic gate drifted apart
-    from the last bit at ~0.05 s to millimetres by 0.1 s."""
+def test_the_pcg_dot_products_are_summed_in_a_fixed_order():
+    """r.r and r.z of the PCG are sums in an order that does not depend on how the threads run: each
+    particle's term into a field, chunks of RED_CHUNK particles each summed by one thread, then the
+    chunk sums added serially in chunk order. (Within a chunk the order is the one the compiler fixed:
+    Taichi's fast math lets LLVM vectorise the loop, so it is not strictly left to right; session 13
+    found this test's earlier left-to-right check passing by luck.) A parallel atomic sum adds in the
+    order the threads happen to run, and two runs of the elastic gate drifted apart from the last bit at
+    ~0.05 s to millimetres by 0.1 s."""
     from taichi_fsi.fluid import RED_CHUNK
     fs = _tank(32)
     n = fs.n
@@ -107,35 +110,48 @@ def test_the_pcg_dot_products_are_summed_in_particle_order():
     fs._apply(0.0)
     fs._residual0()
     r, z = fs.r.to_numpy()[:n], fs.z.to_numpy()[:n]
+    rr, rz = float(fs.red[2]), float(fs.red[1])
+    part = fs.part.to_numpy()[:fs.n_chunks]
+    assert fs.n_chunks == -(-n // RED_CHUNK)
 
-    def ordered(t):
+    def serial(v):
         total = 0.0
-        for c in range(0, n, RED_CHUNK):
-            part = 0.0
-            for v in t[c:c + RED_CHUNK]:
-                part += float(v)
-            total += part
+        for x in v:
+            total += float(x)
         return total
 
-    assert float(fs.red[2]) == ordered(r * r)  # exactly, not approximately
-    assert float(fs.red[1]) == ordered(r * z)
-    assert abs(float(fs.red[2]) - float(np.sum(r * r))) < 1e-12 * float(fs.red[2])
+    assert rr == serial(part[:, 0]) and rz == serial(part[:, 1])  # the chunks in order, exactly
+    for c in range(fs.n_chunks):  # each chunk holds its own particles' terms
+        sl = slice(c * RED_CHUNK, (c + 1) * RED_CHUNK)
+        assert abs(part[c, 0] - np.sum((r * r)[sl])) <= 1e-13 * max(np.sum((r * r)[sl]), 1e-300)
+        assert abs(part[c, 1] - np.sum((r * z)[sl])) <= 1e-13 * max(abs(np.sum((r * z)[sl])), 1e-300)
+    assert abs(rr - float(np.sum(r * r))) < 1e-12 * rr
+    for _ in range(3):  # the same bits every time
+        fs._reduce_into(2, 1)
+        assert float(fs.red[2]) == rr and float(fs.red[1]) == rz
 
 
-def test_matrix_free_operator_is_symmetric_and_positive():
-    fs = _tank(16)
-    cfg = fs.cfg
-    rng = np.random.default_rng(1)
-    # jitter the particles so the lattice symmetry does not hide an asymmetry
+def _jittered(fs, seed, amount, classify=False):
+    """Move fs's fluid particles off the lattice by a seeded uniform [-amount, amount] dx, then bin
+    them and build this state's PPE (rows, classes, pair list). Returns the generator for more draws."""
     from taichi_fsi.fluid import Kind
+    rng = np.random.default_rng(seed)
     x = fs.x.to_numpy()
     fluid = fs.kind.to_numpy() == int(Kind.FLUID)
-    x[fluid] += rng.uniform(-0.15, 0.15, size=(fluid.sum(), 2)) * cfg.dx
+    x[fluid] += rng.uniform(-amount, amount, size=(fluid.sum(), 2)) * fs.dx
     fs.x.from_numpy(x)
     fs.xs.from_numpy(x)
     fs._rebuild()
     fs._geometry(1e-3)
+    if classify:
+        fs._classify_boundary()
     fs._divergence(1e-3)
+    return rng
+
+
+def test_matrix_free_operator_is_symmetric_and_positive():
+    fs = _tank(16)
+    rng = _jittered(fs, 1, 0.15)  # off the lattice, so the lattice symmetry does not hide an asymmetry
     unknown = np.isin(fs.cls.to_numpy()[:fs.n], [0, 1, 3])
     assert unknown.sum() > 0.5 * fs.n_fluid
     a = rng.normal(size=fs.n) * unknown
@@ -144,6 +160,99 @@ def test_matrix_free_operator_is_symmetric_and_positive():
     Ab = fs.apply_operator(b)
     assert abs(b @ Aa - a @ Ab) < 1e-10 * abs(b @ Aa)
     assert a @ Aa > 0 and b @ Ab > 0
+
+
+def test_the_ppe_pair_list_holds_each_rows_neighbours_and_its_grid_fallback_gives_the_same_product():
+    """The CG product walks a per-step list of each PPE row's neighbours (neighbors.PairList): it must
+    hold exactly the brute-force pairs inside the support that take part in the solve, and a row that
+    overflows the list (visited through the cell grid instead) must give the same product, bit for bit."""
+    from taichi_fsi.fluid import PClass
+    from taichi_fsi.neighbors import brute_force_pairs
+    fs = _tank(16)
+    rng = _jittered(fs, 7, 0.2)
+    n = fs.n
+    cls = fs.cls.to_numpy()[:n]
+    unknown = np.isin(cls, [PClass.INTERIOR, PClass.BLEND, PClass.BOUNDARY])
+    count = fs.pairs.count.to_numpy()[:n]
+    index = fs.pairs.index.to_numpy()[:n]
+    pairs = brute_force_pairs(fs.xs.to_numpy()[:n], 2.0 * fs.h)
+    for i in np.flatnonzero(unknown):
+        want = sorted(j for (a, j) in pairs if a == i and cls[j] != PClass.IDLE)
+        assert count[i] <= fs.pairs.per_row
+        assert sorted(index[i, :count[i]].tolist()) == want
+    assert fs.pairs.overflowed(n) == 0
+    v = rng.normal(size=n) * unknown
+    listed = fs.apply_operator(v)
+    over = count.copy()
+    over[unknown] = fs.pairs.per_row + 1  # every unknown row "overflowed": the grid visits it
+    fs.pairs.count.from_numpy(np.concatenate([over, fs.pairs.count.to_numpy()[n:]]).astype(np.int32))
+    assert fs.pairs.overflowed(n) == int(unknown.sum())
+    through_grid = fs.apply_operator(v)
+    assert np.array_equal(listed, through_grid)
+    assert np.abs(listed).max() > 0
+
+
+def test_the_two_level_preconditioner_is_jacobi_plus_the_exact_galerkin_coarse_solve_on_the_cells():
+    """fluid_solver.pcg.preconditioner: two_level (taichi_fsi/coarse.py): z = D^-1 r + P (P^T A P)^-1 P^T r
+    with P piecewise constant on the neighbour grid's cells, checked against a dense numpy build of A
+    on a jittered tank; then a Poisson problem held at the top only converges to the same solution as
+    with Jacobi in fewer iterations."""
+    from taichi_fsi.fluid import PClass
+    cfg = _box_scene(16, h_factor=1.3, walls=True,
+                     extra={"fluids": {"w": {"shape": {"box": {"min": [0, 0], "max": [1, 1]}},
+                                             "initial_pressure": "zero", "dynamic_viscosity": 0.0}},
+                            "fluid_solver": {"pcg": {"tol": 1e-10, "max_iter": 5000,
+                                                     "preconditioner": "two_level"}}})
+    fs = _solver(cfg)
+    rng = _jittered(fs, 3, 0.15, classify=True)
+    n = fs.n
+    cls = fs.cls.to_numpy()[:n]
+    unknown = np.isin(cls, [PClass.INTERIOR, PClass.BLEND, PClass.BOUNDARY])
+    idx = np.flatnonzero(unknown)
+    A = np.stack([fs.apply_operator(np.eye(n)[i])[idx] for i in idx], axis=1)
+    xs = fs.xs.to_numpy()[:n][idx]
+    g = fs.grid
+    cx = np.minimum(np.floor((xs[:, 0] - g.lo[0]) / g.cell_size).astype(int), g.nx - 1)
+    cy = np.minimum(np.floor((xs[:, 1] - g.lo[1]) / g.cell_size).astype(int), g.ny - 1)
+    cells, of = np.unique(cx * g.ny + cy, return_inverse=True)
+    P = np.zeros((len(idx), len(cells)))
+    P[np.arange(len(idx)), of] = 1.0
+    assert 10 < len(cells) < len(idx)
+    b = np.zeros(n)
+    b[idx] = rng.normal(size=len(idx))
+    want = b[idx] / np.diag(A) + P @ np.linalg.solve(P.T @ A @ P, P.T @ b[idx])
+    assert fs.coarse.prepare()
+    fs.b.from_numpy(_pad(b, fs.b.shape[0]))
+    fs.p.fill(0.0)
+    fs._copy(fs.p, fs.z)
+    fs._apply(0.0)
+    fs._residual0()  # r = b, z = M^-1 r
+    z = fs.z.to_numpy()[:n]
+    assert np.abs(z[idx] - want).max() < 1e-9 * np.abs(want).max()
+    assert int(fs.coarse.info[0]) == len(cells)
+    # a Poisson problem held at the top only (the slow, tank-wide mode Jacobi needs many iterations
+    # for): the same solution as Jacobi's in fewer iterations
+    jac = _tank(16)
+    for solver in (jac, fs):  # back onto the lattice (earlier tests jitter the shared solver too)
+        lat = np.concatenate([fluid_layout(solver.cfg).x, wall_layout(solver.cfg).x])
+        solver.x.from_numpy(_pad(lat[solver.oid.to_numpy()[:solver.n]], solver.x.shape[0]))
+    sol = {}
+    for name, solver in (("jacobi", jac), ("two_level", fs)):
+        solver.xs.from_numpy(solver.x.to_numpy())
+        solver._rebuild()
+        xx = solver.xs.to_numpy()[:solver.n]
+        phi = np.sin(np.pi * xx[:, 0]) * np.sin(np.pi * xx[:, 1]) + xx[:, 0] * xx[:, 1]
+        f = 2 * np.pi ** 2 * np.sin(np.pi * xx[:, 0]) * np.sin(np.pi * xx[:, 1])
+        dirichlet = xx[:, 1] > 1.0 - 3.0 / 16  # held at the top only, as a tank's free surface
+        _set_poisson_problem(solver, dirichlet, solver.rho * f, solver.rho * phi)
+        solver.p.from_numpy(_pad(np.where(dirichlet, solver.rho * phi, 0.0), solver.p.shape[0]))
+        it, rel, ok = solver.solve_pressure()
+        assert ok, (name, it, rel)
+        order = np.lexsort((xx[:, 1], xx[:, 0]))
+        sol[name] = (it, (solver.p.to_numpy()[:solver.n] / solver.rho)[order])
+    assert np.abs(sol["two_level"][1] - sol["jacobi"][1]).max() < 1e-7
+    # 31 against 55 here (16 x 16, to 1e-10); the gap grows with the problem (dam break: 12 against 71)
+    assert sol["two_level"][0] < 0.65 * sol["jacobi"][0], (sol["two_level"][0], sol["jacobi"][0])
 
 
 def test_projection_drives_divergence_of_random_field_down():

@@ -1,0 +1,24 @@
+# Speed comparison only: the geometry of SPlisHSPlasH 2.19's shipped 2D dam break (DFSPH), the
+# benchmark issue's reference (a 1.48 m square column, 74 x 74 = 5,476 particles at 0.02 m, in a 4 m
+# wide box; SPlisHSPlasH steps 0.5 s of it in 3.6 s on this machine kind). Not a validation scene:
+# no reference data, no metrics beyond the run's own. `taichi-fsi bench --scene dam_break_dfsph`.
+name: dam_break_dfsph
+domain: {min: [-0.1, -0.1], max: [4.1, 4.1]}
+resolution: {dx: 0.02}
+time: {end: 0.5, cfl: 0.25}
+fluids:
+  water:
+    shape: {box: {min: [0.0, 0.0], max: [1.48, 1.48]}}
+    density: 1000.0
+    dynamic_viscosity: 1.0e-3
+walls:
+  tank:
+    shape: {box_outline: {min: [0.0, 0.0], max: [4.0, 4.0]}}
+    open_top: false
+fluid_solver:
+  pcg: {tol: 1.0e-4, max_iter: 300, preconditioner: two_level}
+  free_surface: {blend: row}          # as scenes/dam_break.yaml
+shifting: {scheme: paper}
+probes:
+  front: {kind: fluid_front, body: water}
+output: {every: 0.02, frames: false, video: false}
