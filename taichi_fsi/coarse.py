@@ -50,7 +50,8 @@ class CellCoarse:
 
     # ---- per step -------------------------------------------------------------------------------
     @ti.func
-    def _cell_has_unknown(self, c):
+    def _bin_cell(self, c):
+        """Mark cell c's particles as its (pcell); 1 if one of them is a PPE unknown, else 0."""
         f = self.f
         has = 0
         for i in range(f.grid.cell_start[c], f.grid.cell_start[c + 1]):
@@ -74,7 +75,7 @@ class CellCoarse:
         """Number the active cells, assemble A_c in envelope storage, factorise it (serial)."""
         f = self.f
         for c in range(self.ncell):
-            self.cid[c] = self._cell_has_unknown(c)  # 1 / 0 for now
+            self.cid[c] = self._bin_cell(c)  # 1 / 0 for now
         for _ in range(1):  # serial numbering in cell order
             k = 0
             for c in range(self.ncell):
