@@ -1,6 +1,4 @@
 """One ti.init per test session (f64 on the CPU), through the package's own init."""
-import os
-import sys
 from pathlib import Path
 
 import pytest

@@ -24,6 +24,7 @@ def _tank_with_plate(E=2.0e6, depth=0.12, height=0.06, end=0.1, solid_dx=None, r
         "probes": {"tip": {"kind": "solid_point", "body": "plate", "at": [0.108, height]}},
         "shifting": {"scheme": "paper"},  # without shifting the still contact lines slosh up within ~0.3 s
         "output": {"every": 0.05},
+        "fluid_solver": {"pcg": {"preconditioner": "two_level"}},  # as the scenes
     }
     if height < depth:  # water over the plate too
         raw["fluids"]["over"] = {"shape": {"box": {"min": [0.108, height], "max": [0.132, depth]}}}

@@ -10,7 +10,13 @@ from taichi_fsi.shifting import ShiftClass
 DX = 0.01
 
 
+_SOLVERS = {}
+
+
 def _block(nx=20, ny=10, scheme="paper", perturb=None):
+    """An nx x ny lattice block of still water, no walls, no gravity (its layout moved by `perturb`),
+    classified and shifted once. One FluidSolver per (nx, ny, scheme) for the whole module (each
+    compiles its own kernels): a later call reloads the layout into it, as a fresh solver would."""
     raw = {"name": "t", "domain": {"min": [-0.1, -0.1], "max": [0.3, 0.3]}, "resolution": {"dx": DX},
            "time": {"end": 1.0}, "gravity": [0.0, 0.0],
            "fluids": {"w": {"shape": {"box": {"min": [0, 0], "max": [nx * DX, ny * DX]}}, "initial_pressure": "zero"}},
@@ -19,7 +25,12 @@ def _block(nx=20, ny=10, scheme="paper", perturb=None):
     fl = fluid_layout(cfg)
     if perturb is not None:
         fl.x = perturb(fl.x.copy())
-    f = FluidSolver(cfg, fl, wall_layout(cfg))
+    key = (nx, ny, scheme)
+    if key in _SOLVERS:
+        f = _SOLVERS[key]
+        f._init_state(fl, wall_layout(cfg))
+    else:
+        f = _SOLVERS[key] = FluidSolver(cfg, fl, wall_layout(cfg))
     f.shift.classify()
     inv = f._ordered()
     get = lambda fld: fld.to_numpy()[:f.n][inv]
