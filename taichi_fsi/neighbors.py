@@ -53,7 +53,7 @@ class CellGrid:
         self.cell_of = ti.field(ti.i32, self.capacity)
         self.order = ti.field(ti.i32, self.capacity)
         self.bad = ti.field(ti.i32, ())
-        self._tmp = {}
+        self._permutations = {}  # CellGrid.permute: one per list of fields
 
     # ---- building -------------------------------------------------------------------------------
     @ti.func
@@ -108,26 +108,15 @@ class CellGrid:
         self._scan_scatter(n)
 
     # ---- permuting particle fields into cell order ----------------------------------------------
-    @ti.kernel
-    def _gather(self, f: ti.template(), tmp: ti.template(), n: ti.i32):
-        for k in range(n):
-            tmp[k] = f[self.order[k]]
-        for k in range(n):
-            f[k] = tmp[k]
-
     def permute(self, fields, n: int):
-        """Reorder each field's first n entries into cell order (after build)."""
-        for f in fields:
-            n_, m_ = getattr(f, "n", 0), getattr(f, "m", 0)
-            key = (f.dtype, n_, m_, f.shape)
-            if key not in self._tmp:
-                if m_ > 1:
-                    self._tmp[key] = ti.Matrix.field(n_, m_, f.dtype, f.shape)
-                elif n_:
-                    self._tmp[key] = ti.Vector.field(n_, f.dtype, f.shape)
-                else:
-                    self._tmp[key] = ti.field(f.dtype, f.shape)
-            self._gather(f, self._tmp[key], n)
+        """Reorder each field's first n entries into cell order (after build). One kernel per list of
+        fields (cached on the fields' identities): a gather of every field into its scratch copy, then
+        the copy back, two parallel loops in all. A kernel per field cost ~0.12 s of compiling each
+        and a launch each per step."""
+        key = tuple(id(f) for f in fields)
+        if key not in self._permutations:
+            self._permutations[key] = _Permutation(self, fields)
+        self._permutations[key].apply(n)
 
     def order_numpy(self, n: int) -> np.ndarray:
         return self.order.to_numpy()[:n]
@@ -153,6 +142,36 @@ class CellGrid:
                 base = cx * self.ny
                 for j in range(self.cell_start[base + y0], self.cell_start[base + y1 + 1]):
                     task(i, j, ret)
+
+
+def _like(f):
+    """A field of f's dtype, element shape and length (scratch for a permutation)."""
+    n_, m_ = getattr(f, "n", 0), getattr(f, "m", 0)
+    if m_ > 1:
+        return ti.Matrix.field(n_, m_, f.dtype, f.shape)
+    if n_:
+        return ti.Vector.field(n_, f.dtype, f.shape)
+    return ti.field(f.dtype, f.shape)
+
+
+@ti.data_oriented
+class _Permutation:
+    """The fields a CellGrid permutes together, each with its scratch copy (CellGrid.permute)."""
+
+    def __init__(self, grid, fields):
+        self.grid = grid
+        self.fields = list(fields)
+        self.tmps = [_like(f) for f in self.fields]
+
+    @ti.kernel
+    def apply(self, n: ti.i32):
+        for k in range(n):
+            src = self.grid.order[k]
+            for q in ti.static(range(len(self.fields))):
+                self.tmps[q][k] = self.fields[q][src]
+        for k in range(n):
+            for q in ti.static(range(len(self.fields))):
+                self.fields[q][k] = self.tmps[q][k]
 
 
 @ti.data_oriented
