@@ -19,7 +19,7 @@ import subprocess
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Dict, List, Tuple
+from typing import Dict, List, Optional, Tuple
 
 SCENES = Path(__file__).resolve().parents[1] / "scenes"
 
@@ -27,7 +27,7 @@ SCENES = Path(__file__).resolve().parents[1] / "scenes"
 @dataclass
 class Case:
     scene: str  # file stem in scenes/
-    main_error: str  # metric on the Pareto plot's x axis
+    main_error: Optional[str]  # metric on the Pareto plot's error axis; None: a speed-only case (no plot)
     dxs: Tuple[float, ...]
     end: float
     options: Dict[str, List[str]] = field(default_factory=lambda: {"default": []})
@@ -46,7 +46,7 @@ CASES = {
                                "paper_shift_jacobi": ["shifting.scheme=paper", "fluid_solver.pcg.preconditioner=jacobi"]},
                       quick_dxs=(0.0073, 0.00487), quick_end=0.25),
     # speed only: SPlisHSPlasH's 2D dam-break geometry at its 0.02 m spacing (the benchmark issue's DFSPH figure)
-    "dam_break_dfsph": Case("dam_break_dfsph", "none", (0.02,), 0.5,
+    "dam_break_dfsph": Case("dam_break_dfsph", None, (0.02,), 0.5,
                             options={"two_level": [], "jacobi": ["fluid_solver.pcg.preconditioner=jacobi"]},
                             quick_dxs=(0.02,)),
     "hydrostatic": Case("hydrostatic", "p_bottom_error", (0.02, 0.01), 1.0, quick_dxs=(0.02,), quick_end=0.5),
@@ -132,8 +132,8 @@ def run_bench(out=None, scenes=None, quick=False, log=print):
             for dx in dxs:
                 log(f"bench: {name} [{opt}] dx = {dx:g} ...")
                 r = run_case_point(case, opt, dx, end, out)
-                log(f"  {r.get('status')}: wall {r.get('wall_s', 0):.1f} s, {case.main_error} = "
-                    f"{r.get(case.main_error, 'n/a')}")
+                err = "" if case.main_error is None else f", {case.main_error} = {r.get(case.main_error, 'n/a')}"
+                log(f"  {r.get('status')}: wall {r.get('wall_s', 0):.1f} s{err}")
                 rows.append(r)
                 write_results(out, rows)
     for name in {r["scene"] for r in rows}:
@@ -169,8 +169,8 @@ def pareto_plot(out, scene, rows, metric):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    if not any(metric in r and r.get("status") == "ok" for r in rows):
-        return None  # a speed-only case (no error metric): rows in results.csv, no plot
+    if metric is None or not any(metric in r and r.get("status") == "ok" for r in rows):
+        return None  # a speed-only case, or no run with the metric: rows in results.csv, no plot
     fig, ax = plt.subplots(figsize=(6, 4.2), dpi=110)
     for opt in sorted({r["option_set"] for r in rows}):
         pts = sorted([(float(r["wall_warm_s"]) - float(r["render_s"]), abs(float(r[metric])), float(r["dx"])) for r in rows
