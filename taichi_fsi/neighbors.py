@@ -131,8 +131,8 @@ class CellGrid:
         contiguous run of particles: three runs are walked, in the order of the nine cells. The
         column loop is a runtime loop, not a static one, so that the task's body is compiled once
         per call site, not nine times. Measured against the unrolled 3x3 (cold, no kernel cache):
-        the dam break's build and first step 45.8 -> 12.1 s, the gate's 100.9 -> 22.4 s, and the
-        smaller code also steps faster (dam break 25.9 -> 17.7 ms per step, gate 64.5 -> 53.6)."""
+        the dam break's build and first step 45.8 -> 12.1 s, the gate's 100.9 -> 22.4 s. The step is
+        no slower (interleaved pairs: 7-22 % faster, inside the machine's drift; docs/fluid.md)."""
         c = self.cell_coord(xi)
         y0 = ti.max(c[1] - 1, 0)
         y1 = ti.min(c[1] + 1, self.ny - 1)
