@@ -499,3 +499,25 @@ def _pad_rows(a, n):
     out = np.zeros((n,) + a.shape[1:], a.dtype)
     out[:len(a)] = a
     return out
+
+
+def test_the_front_delay_diagnostic_finds_a_known_start_offset():
+    """A reference front that starts 0.3 later than the simulated one (the same curve otherwise):
+    front_error with that delay is ~0, best_delay finds it, and the undelayed error is large."""
+    from taichi_fsi.benchmarks.dam_break import best_delay, front_error
+
+    def front(T):  # at rest until T = 0.5, then a smooth surge
+        s = np.clip(T - 0.5, 0.0, None)
+        return 1.0 + 0.9 * s ** 2 / (1.0 + 0.3 * s)
+
+    T = np.linspace(0.0, 3.0, 601)
+    Z = front(T)
+    Tr = np.linspace(0.8, 3.2, 13)
+    Zr = front(Tr - 0.3)  # the reference's water starts 0.3 late
+    e0, n0 = front_error(T, Z, Tr, Zr, zmax=10.0)
+    e3, n3 = front_error(T, Z, Tr, Zr, zmax=10.0, delay=0.3)
+    d, e = best_delay(T, Z, Tr, Zr, zmax=10.0)
+    assert n3 == len(Tr) and n0 < n3  # undelayed, the last points lie past the simulated span
+    assert e0 > 0.05
+    assert e3 < 1e-4
+    assert abs(d - 0.3) < 1e-9 and e < 1e-4

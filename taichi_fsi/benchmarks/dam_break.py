@@ -6,6 +6,12 @@ n^2 = 2 series; Koshizuka & Oka's own MPS simulation as a numerical reference (i
 methods run ahead of these experiments after T ~ 1.5: the gate and the wall friction slow the real surge).
 ``front_rms_error``: RMS over the reference points (inside the simulated span and
 before the front reaches the far wall, Z < 4 - 0.05) of (Z_sim - Z_ref) / Z_ref.
+A diagnostic beside it, not the metric: ``front_delay_T`` / ``front_rms_error_delayed``, the start delay dT
+in 0 .. 1 (step 0.01, in T) that brings the simulated front nearest each reference, and the RMS there (the
+simulated front read at T - dT, the column at rest before dT). An experiment whose water starts late (a gate
+pulled away, a diaphragm removed) differs from the released column by such a delay; against Martin & Moyce
+the scene's front is ~0.2 late and within 2-3 % once delayed (docs/fluid.md, session 15). Keys with the
+reference's file stem as for ``front_rms_error``.
 Shifting ablation (issue 5, definitions in ``_surface_metrics``): ``p_wall_noise`` (std of p_wall about
 its centred 0.05 s moving average, in Pa, over the samples from the first one where the probe is wet,
 p_wall != 0, ``p_wall_wet_from`` in s; nan when the wet span is shorter than one window),
@@ -40,12 +46,26 @@ def nondim(cfg, probes):
     return T, Z, width
 
 
-def front_error(T, Z, Tr, Zr, zmax):
-    m = (Tr >= T.min()) & (Tr <= T.max()) & (Zr < zmax - 0.05) & (Tr > 0)
+def front_error(T, Z, Tr, Zr, zmax, delay=0.0):
+    """Relative RMS of the simulated front (T, Z) at the reference points (Tr, Zr), the simulated curve
+    read at Tr - delay (before its start: the column at rest, Z[0])."""
+    m = (Tr >= T.min()) & (Tr - delay <= T.max()) & (Zr < zmax - 0.05) & (Tr > 0)
     if not np.any(m):
         return float("nan"), 0
-    d = (np.interp(Tr[m], T, Z) - Zr[m]) / Zr[m]
+    d = (np.interp(Tr[m] - delay, T, Z, left=Z[0]) - Zr[m]) / Zr[m]
     return float(np.sqrt(np.mean(d ** 2))), int(m.sum())
+
+
+DELAYS = np.round(np.arange(0.0, 1.0 + 1e-9, 0.01), 2)
+
+
+def best_delay(T, Z, Tr, Zr, zmax):
+    """The start delay in DELAYS with the smallest front_error, and that error (nan, nan: no points)."""
+    errs = np.array([front_error(T, Z, Tr, Zr, zmax, d)[0] for d in DELAYS])
+    if np.all(np.isnan(errs)):
+        return float("nan"), float("nan")
+    k = int(np.nanargmin(errs))
+    return float(DELAYS[k]), float(errs[k])
 
 
 def metrics(cfg, probes, sim):
@@ -57,6 +77,8 @@ def metrics(cfg, probes, sim):
         key = "front_rms_error" if label == PRIMARY else "front_rms_error_" + rel.split("/")[-1][:-4]
         out[key] = err
         out[key + "_points"] = n
+        suffix = key[len("front_rms_error"):]
+        out["front_delay_T" + suffix], out["front_rms_error_delayed" + suffix] = best_delay(T, Z, Tr, Zr, width)
     if "p_wall" in probes:
         out["p_wall_max"] = float(np.max(probes["p_wall"]))
         p = probes["p_wall"]
