@@ -104,12 +104,17 @@ def figures(run_dir, cfg, probes, sim, summary):
         Tr, Zr = load(rel).xy()
         ax.plot(Tr, Zr, mk, ms=5, mfc="none", label=label)
     ax.plot(T, Z, "r-", lw=2, label=f"ISPH, dx = a/{scales(cfg)[0] / cfg.dx:.0f}")
+    Tr, Zr = load(REFS[PRIMARY]).xy()
+    delay, err = best_delay(T, Z, Tr, Zr, width)
+    if delay > 0:  # the diagnostic of the module docstring: the same curve started later
+        ax.plot(np.concatenate([[0.0], T + delay]), np.concatenate([[Z[0]], Z]), "r--", lw=1,
+                label=f"ISPH started {delay:.2f} later ({100 * err:.1f} % against KO exp.)")
     ax.set_xlabel(r"$t\sqrt{2g/a}$")
     ax.set_ylabel(r"$x_{front}/a$")
     ax.set_ylim(1, width + 0.2)
     ax.set_xlim(0, max(float(T.max()), 1.0) * 1.05)  # the Martin & Moyce series runs on to T = 9 in a longer tank
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=7, loc="lower right")  # the empty corner: the data end at T ~ 3.4
     fig.tight_layout()
     path = Path(run_dir) / "dam_break_front.png"
     from ..render import save_figure
