@@ -8,6 +8,8 @@ benchmark's error metrics; they are collected into ``results.csv`` and ``pareto_
 
 The first outer step includes Taichi's JIT compilation; ``compile_s`` reports it and
 ``wall_warm_s`` is the wall time without it (the offline kernel cache makes later runs cheaper).
+The scenes are the repository's ``scenes/`` (``scene_file``: an editable install's checkout, else the current
+folder), so a plain ``pip install .`` runs the bench from the repository root.
 Comparisons are per particle and simulated second: ``us_per_particle_sim_s`` =
 wall_warm_s / (particles x sim_time) in microseconds.
 """
@@ -21,7 +23,19 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Dict, List, Optional, Tuple
 
-SCENES = Path(__file__).resolve().parents[1] / "scenes"
+PACKAGE_SCENES = Path(__file__).resolve().parents[1] / "scenes"  # the checkout of an editable install
+
+
+def scene_file(scene: str) -> Path:
+    """scenes/<scene>.yaml of the checkout this package runs from (an editable install), else of the current
+    folder (``pip install .`` copies the package without scenes/: run from the repository root, as the README
+    does). A missing file is an error naming both places, never a silent skip."""
+    dirs = [PACKAGE_SCENES, Path.cwd() / "scenes"]
+    for d in dirs:
+        if (d / f"{scene}.yaml").is_file():
+            return d / f"{scene}.yaml"
+    raise FileNotFoundError(f"scene {scene!r}: no {scene}.yaml in {' or '.join(str(d) for d in dict.fromkeys(dirs))} "
+                            "(run from the repository root)")
 
 
 @dataclass
@@ -62,7 +76,7 @@ COLUMNS = ["scene", "option_set", "precision", "dx", "particles", "fluid", "wall
 
 def run_scene_process(scene: str, overrides, folder: Path, end=None, precision="f64", render=True, timeout=None):
     """Run `taichi-fsi run` in a fresh process; returns (summary dict or None, last stderr line)."""
-    cmd = [sys.executable, "-m", "taichi_fsi", "run", str(SCENES / f"{scene}.yaml"), "--quiet", "--out", str(folder),
+    cmd = [sys.executable, "-m", "taichi_fsi", "run", str(scene_file(scene)), "--quiet", "--out", str(folder),
            "--precision", precision]
     if end is not None:
         cmd += ["--end-time", str(end)]
@@ -118,14 +132,14 @@ def row_from_summary(case, opt, prec, dx, s):
 
 def run_bench(out=None, scenes=None, quick=False, log=print):
     out = Path(out or "renders/bench")
+    names = scenes or list(CASES)
+    for name in names:
+        if name not in CASES:
+            raise ValueError(f"unknown scene {name!r} (known: {', '.join(CASES)})")
+        scene_file(name)  # every scene found before the first run starts
     out.mkdir(parents=True, exist_ok=True)
     rows = []
-    for name in scenes or list(CASES):
-        if name not in CASES:
-            raise ValueError(f"bench: unknown scene {name!r} (known: {', '.join(CASES)})")
-        if not (SCENES / f"{name}.yaml").exists():
-            log(f"bench: skipping {name}: scenes/{name}.yaml not present")
-            continue
+    for name in names:
         case = CASES[name]
         dxs = case.quick_dxs if quick and case.quick_dxs else case.dxs
         end = case.quick_end if quick and case.quick_end else case.end

@@ -180,10 +180,14 @@ def cmd_sweep(args):
 
 def cmd_bench(args):
     from .bench import run_bench
-    rows = run_bench(out=args.out, scenes=args.scene or None, quick=args.quick,
-                     log=lambda m: print(m, file=sys.stderr))
+    try:
+        rows = run_bench(out=args.out, scenes=args.scene or None, quick=args.quick,
+                         log=lambda m: print(m, file=sys.stderr))
+    except (ValueError, FileNotFoundError) as e:
+        print(f"taichi-fsi: bench: {e}", file=sys.stderr)
+        return 2
     print(f"bench: {len(rows)} runs -> {args.out}/results.csv", file=sys.stderr)
-    return 0 if all(r.get("status") == "ok" for r in rows) else 3
+    return 0 if rows and all(r.get("status") == "ok" for r in rows) else 3
 
 
 def cmd_playground(args):
@@ -198,9 +202,14 @@ def cmd_playground(args):
 
 def cmd_stress(args):
     from .stress import run_stress
-    rows = run_stress(out=args.out, only=args.case, quick=args.quick, log=lambda m: print(m, file=sys.stderr))
+    try:
+        rows = run_stress(out=args.out, only=args.case, quick=args.quick, log=lambda m: print(m, file=sys.stderr))
+    except (ValueError, FileNotFoundError) as e:
+        print(f"taichi-fsi: stress: {e}", file=sys.stderr)
+        return 2
     print(f"stress: {len(rows)} cases -> {args.out}/stress.md", file=sys.stderr)
-    return 0
+    # a case that went unstable is a result of the table; one that gave no summary at all is a failure
+    return 3 if not rows or any(r["status"] == "error" for r in rows) else 0
 
 
 def build_parser():

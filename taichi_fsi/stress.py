@@ -14,7 +14,7 @@ import csv
 import io
 from pathlib import Path
 
-from .bench import run_scene_process
+from .bench import run_scene_process, scene_file
 from .output import atomic_write_text
 
 CASES = [
@@ -33,10 +33,13 @@ CASES = [
 
 def run_stress(out=None, only=None, quick=False, log=print):
     out = Path(out or "renders/stress")
+    cases = [c for c in CASES if not only or any(o in c[0] for o in only)]
+    if not cases:
+        raise ValueError(f"no case matches {', '.join(only)} (cases: {', '.join(c[0] for c in CASES)})")
+    for scene in {c[1] for c in cases}:
+        scene_file(scene)  # every scene found before the first run starts
     rows = []
-    for name, scene, overrides, end in CASES:
-        if only and not any(o in name for o in only):
-            continue
+    for name, scene, overrides, end in cases:
         if quick:
             end = min(end, 0.1)
         log(f"stress: {name} ...")

@@ -76,3 +76,22 @@ def test_sweep_runs_each_point_and_a_failing_point_is_a_row(tmp_path):
     assert len(table) == 2 and {"status", "message", "wall_time_s"} <= set(table[0])
     assert (out / rows[0]["folder"] / "summary.json").exists()
     assert list(out.glob("sweep_*.png"))
+
+
+def test_bench_and_stress_find_the_repository_scenes_and_refuse_to_run_without_them(tmp_path, monkeypatch):
+    """`pip install .` copies the package without scenes/: the commands then read ./scenes (the README runs them
+    from the repository root). Without either, they stop with the places they looked in, before any run."""
+    from taichi_fsi import bench
+    from taichi_fsi.cli import main
+
+    assert bench.scene_file("hydrostatic").resolve() == (SCENES / "hydrostatic.yaml").resolve()
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(bench, "PACKAGE_SCENES", tmp_path / "site-packages" / "scenes")
+    with pytest.raises(FileNotFoundError, match="hydrostatic.yaml"):
+        bench.scene_file("hydrostatic")
+    assert main(["bench", "--scene", "hydrostatic", "--out", str(tmp_path / "b")]) == 2
+    assert main(["stress", "--case", "hydrostatic", "--out", str(tmp_path / "s")]) == 2
+    assert not (tmp_path / "b").exists() and not (tmp_path / "s").exists()
+    (tmp_path / "scenes").mkdir()
+    (tmp_path / "scenes" / "hydrostatic.yaml").write_text((SCENES / "hydrostatic.yaml").read_text())
+    assert bench.scene_file("hydrostatic") == tmp_path / "scenes" / "hydrostatic.yaml"
