@@ -104,8 +104,11 @@ def figures(run_dir, cfg, probes, sim, summary):
         Tr, Zr = load(rel).xy()
         ax.plot(Tr, Zr, mk, ms=5, mfc="none", label=label)
     ax.plot(T, Z, "r-", lw=2, label=f"ISPH, dx = a/{scales(cfg)[0] / cfg.dx:.0f}")
-    Tr, Zr = load(REFS[PRIMARY]).xy()
-    delay, err = best_delay(T, Z, Tr, Zr, width)
+    met = (summary or {}).get("metrics", {}) or {}
+    if "front_delay_T" in met:  # the run's own figures: the numbers metrics() put in summary.json
+        delay, err = met["front_delay_T"], met["front_rms_error_delayed"]
+    else:
+        delay, err = best_delay(T, Z, *load(REFS[PRIMARY]).xy(), width)
     if delay > 0:  # the diagnostic of the module docstring: the same curve started later
         ax.plot(np.concatenate([[0.0], T + delay]), np.concatenate([[Z[0]], Z]), "r--", lw=1,
                 label=f"ISPH started {delay:.2f} later ({100 * err:.1f} % against KO exp.)")
