@@ -98,6 +98,7 @@ import taichi as ti
 from .config import PRESSURE_PROBE_METHODS
 from .neighbors import CellGrid, PairList, DomainError
 from .sph_kernel import SUPPORT, dw_dr_np, grad_w, r_dw_dr, w, w_np
+from .timestep import fluid_dt, free_fall_speed
 
 
 class Kind(IntEnum):
@@ -194,8 +195,7 @@ class FluidSolver:
         self.solid_offset = self.n_fluid + self.n_wall  # oid of solid particle k: solid_offset + k
         self.n = self.n_fluid + self.n_wall + self.n_solid
         self.block_names = list(fluid_layout.names)
-        H = max(b.shape.box.max[1] - b.shape.box.min[1] for b in blocks)
-        self.u_floor = math.sqrt(2.0 * self.gnorm * H) if self.gnorm > 0 else 1e-3  # free-fall speed
+        self.u_floor = free_fall_speed(cfg)
         self.u_max = 0.0
         self.a_max = 0.0  # largest |u^{n+1} - u^n| / dt of the last step (force condition of max_dt)
         self.nu_t_max = 0.0
@@ -1059,17 +1059,7 @@ class FluidSolver:
 
     # ---- queries --------------------------------------------------------------------------------
     def max_dt(self) -> float:
-        cfg = self.cfg
-        u = max(self.u_max, self.u_floor)
-        dt = cfg.time.cfl * self.h / u
-        if cfg.time.force_cfl > 0 and self.a_max > 0:
-            dt = min(dt, cfg.time.force_cfl * math.sqrt(self.h / self.a_max))
-        nu = self.nu + self.nu_t_max
-        if nu > 0:
-            dt = min(dt, cfg.time.viscous_cfl * self.h ** 2 / nu)
-        if cfg.time.dt_max is not None:
-            dt = min(dt, cfg.time.dt_max)
-        return dt
+        return fluid_dt(self.cfg.time, self.h, max(self.u_max, self.u_floor), self.a_max, self.nu + self.nu_t_max)
 
     @ti.func
     def _pair_in_wall(self, i, j, c: ti.template()):

@@ -24,6 +24,7 @@ from .config import SceneConfig, load_scene, resolved_dict
 from .geometry import fluid_layout, solid_layout, wall_layout
 from .neighbors import DomainError
 from .probes import ProbeSet
+from .timestep import fluid_dt, free_fall_speed, solid_outer_step, solid_substeps
 
 
 ENERGY_CHECK_EVERY = 25  # outer steps between runaway-energy checks
@@ -31,16 +32,6 @@ ENERGY_CHECK_EVERY = 25  # outer steps between runaway-energy checks
 
 class UnstableError(RuntimeError):
     """The run went unstable; the message says what, where and when."""
-
-
-def solid_substeps(cfg: SceneConfig, dt_fluid: float, dt_solid_stable: float) -> int:
-    """Solid sub-steps per fluid step (solid_solver.substeps: auto | paper | N)."""
-    mode = cfg.solid_solver.substeps
-    if mode == "auto":
-        return max(1, int(math.ceil(dt_fluid / dt_solid_stable - 1e-9)))
-    if mode == "paper":
-        return 100
-    return int(mode)
 
 
 def planned_stages(cfg: SceneConfig):
@@ -60,15 +51,13 @@ def planned_stages(cfg: SceneConfig):
 def estimated_limits(cfg: SceneConfig):
     """Time-step limits a scene implies, before running (for `taichi-fsi check`)."""
     out = {"h": cfg.h, "support": 2 * cfg.h}
-    g = float(np.hypot(*cfg.gravity))
     if cfg.has_fluid:
-        height = max(b.shape.box.max[1] - b.shape.box.min[1] for b in cfg.fluids.values())
-        u_est = max(np.sqrt(2 * g * height), 1e-9)
+        u_est = free_fall_speed(cfg)
         nu = max(b.dynamic_viscosity / b.density for b in cfg.fluids.values())
         out["fluid_u_max_estimate"] = u_est
         out["fluid_dt_cfl"] = cfg.time.cfl * cfg.h / u_est
         out["fluid_dt_viscous"] = cfg.time.viscous_cfl * cfg.h ** 2 / nu if nu > 0 else float("inf")
-        out["fluid_dt"] = cfg.time.dt or min(out["fluid_dt_cfl"], out["fluid_dt_viscous"])
+        out["fluid_dt"] = cfg.time.dt or fluid_dt(cfg.time, cfg.h, u_est, 0.0, nu)
     if cfg.has_solid:
         rho = {n: s.particle_density(cfg.solid_dx) for n, s in cfg.solids.items()}
         cp = max(s.material.p_wave_speed_at(rho[n]) for n, s in cfg.solids.items())
@@ -159,17 +148,8 @@ class Simulation:
 
     # ---- time step ------------------------------------------------------------------------------
     def _dt_solid_outer(self):
-        cfg = self.cfg
-        dts = self.solid.stable_dt()
-        if cfg.time.dt is not None:
-            target = cfg.time.dt
-        else:
-            target = cfg.output.probe_every or cfg.output.every / 20.0
-        mode = cfg.solid_solver.substeps
-        nsub = int(mode) if mode not in ("auto", "paper") else max(1, int(math.ceil(target / dts - 1e-9)))
-        if mode == "paper":
-            nsub = 100
-        return target, nsub
+        target = solid_outer_step(self.cfg)
+        return target, solid_substeps(self.cfg, target, self.solid.stable_dt())
 
     def step(self):
         """Advance one outer step. Raises UnstableError / DomainError on failure."""
