@@ -1,121 +1,175 @@
-"""Fluid-structure coupling (METHOD.md section 5, eqs. [46-48]).
+"""Fluid-structure coupling (METHOD.md 5, eqs. [46-48]), built by the stepper for a scene with both.
 
-The solid particles also live in the fluid solver's particle set, as ``Kind.SOLID`` boundary
-particles (their ``oid - solid_offset`` is the index in the SolidSolver). Per fluid step:
+The solid particles also live in the fluid's particle set, as ``Kind.SOLID`` boundary particles
+(``oid - solid_offset`` is the index in the SolidSolver). Per fluid step:
 
-1. ``sync_in``: copy the solid's current positions ``X0 + U`` and velocities into the fluid set.
-   The fluid step sees them as a moving wall: their velocity enters ``div u*`` and the viscous
-   term, and they are unknowns of the pressure Poisson equation exactly like wall particles.
-2. (fluid projection step, in FluidSolver.step)
-3. ``load``: after the PPE, the pressure load on each solid particle s (eq. [47])
+1. :meth:`Coupling.sync_in` (after the solid's sub-steps): the solid's positions ``X0 + U`` and
+   velocities into the fluid set. The fluid step sees them as a moving wall: their velocity enters
+   ``div u*`` and the viscous term, and they are unknowns of the pressure Poisson equation like walls.
+2. the fluid's projection step;
+3. :meth:`Coupling.load`, after the PPE: the pressure load on each solid particle s (eq. [47]) from its
+   fluid neighbours k,
        a_(F->S),s = -(1/rho_s) sum_k V_k (p_s + p_k) grad W_sk,
-   k over the fluid neighbours (``coupling.load_neighbours: fluid``, default) or, as METHOD.md
-   writes it, over fluid U solid neighbours (``fluid_and_solid``). The solid-solid terms cancel in
-   a body's net force but push the wet surface layer against the dry interior, whose particles
-   carry no pressure (out of the solve); with them a plate in still water rings at the particle
-   scale and goes unstable within 0.05 s (tests/test_coupling.py), so the default keeps the
-   pressure on the wetted surface only. The load is written into ``solid.f_fluid`` and held over the solid sub-steps (multi-rate stepping, eq. [48]).
-   The fluid particle i receives ``-(1/rho) V (p_i + p_s) grad W_is`` from each solid neighbour in
-   its own symmetric pressure gradient, so the pair forces are equal and opposite
-   (m_i = rho V, m_s = rho_s V): the momentum exchange balances to rounding (normal stress
-   continuity, eq. [46]). Solid-solid pair terms cancel in the net force on a body.
+   written into ``solid.f_fluid`` and held over the solid sub-steps (multi-rate stepping, eq. [48]).
+   The fluid particle k receives ``-(1/rho) V (p_k + p_s) grad W_ks`` from each solid neighbour in its
+   own symmetric pressure gradient, so the pair forces are equal and opposite (normal stress
+   continuity, eq. [46]). Solid-solid pairs are left out: they cancel in a body's net force but would
+   load the wet surface layer against the dry interior, whose particles carry no pressure.
 
-   Added mass. This loosely coupled (staggered) scheme is unstable for a light body: the PPE
-   answers the solid's velocity with a pressure impulse of the water's added mass m_a, so a body
-   with m_a / m_s > 2 (the rubber gate: ~5) overshoots by that factor every fluid step. The load is
-   therefore under-relaxed in time, ``f_fluid = omega a_new + (1 - omega) f_fluid`` (scene key
-   ``coupling.relaxation``; a one-mode model is stable for omega < 4 / (2 + m_a/m_s)). The filter
-   has unit gain at steady state, so the impulse given to the solid over a few steps equals the
-   fluid's; it lags the load by ~ dt_F / omega (under a millisecond in the benchmarks).
+Added mass. The staggered scheme is unstable for a light body: the PPE answers the solid's velocity
+with a pressure impulse of the water's added mass m_a, so a body with m_a / m_s > 2 (the rubber gate:
+~5) overshoots by that factor every step. Two remedies, ``coupling.ppe_solid``:
 
-   ``coupling.ppe_solid: mobile`` takes the added mass into the solve instead. Each wetted solid
-   particle s moves, in the PPE, with the change of pressure over the step, as a free particle of its own
-   mass: dv_s = -(dt/rho_s) sum_k V_k (p_k - p_k_old) grad W_sk, and the fluid rows' divergence sees that
-   motion (FluidSolver._mobility: an extra symmetric positive semi-definite term of the matrix-free
-   operator, one more neighbour pass over the solid particles per CG iteration). The solid's real response
-   is still the sub-stepped one under the eq. [47] load; the solve only stops treating it as a wall of
-   fixed velocity, so the load can go unrelaxed (relaxation 1) where the prescribed solid needs a small
-   omega. The change, not the pressure itself: with p alone, a solid that its elastic forces hold still
-   would be taken to recede under the water's pressure every step (a light plate's static thrust came out
-   14 % low). Measured (docs/fluid.md, session 12): a 300 kg/m^3 plate, relaxation 1: prescribed blows up
-   within 0.03 s, mobile carries the thrust (tests/test_coupling.py).
+* ``prescribed`` (METHOD.md 5): the solid is a wall at its step-start velocity, and the load is
+  under-relaxed in time, ``f_fluid = omega a_new + (1 - omega) f_fluid`` (``coupling.relaxation``; a
+  one-mode model is stable for omega < 4 / (2 + m_a/m_s)); unit gain at steady state, a lag of
+  ~ dt_F / omega;
+* ``mobile`` (:class:`MobileSolid`): each wetted solid particle also moves, inside the PPE, with the
+  pressure's change over the step as a free particle of its own mass, so the added mass is in the
+  solve and the load can go unrelaxed.
 
-``exchange()`` returns the net force the fluid exerts on the solids and the net force the solids
-exert on the fluid (pair sums from the same pressures), for the coupling test.
+:meth:`Coupling.exchange` returns the net forces fluid -> solids and solids -> fluid from the same
+pressures (the momentum-exchange check).
 """
 import taichi as ti
 
+from .fluid import Kind, PClass
 from .sph_kernel import SUPPORT, grad_w
+
+Sum = ti.types.struct(s=float, v=ti.types.vector(2, float))
+
+
+@ti.data_oriented
+class MobileSolid:
+    """``coupling.ppe_solid: mobile``. The pressure being solved also moves each wetted solid particle s,
+    dv_s = -(dt/rho_s) sum_k V_k (p_k - p_k_old) grad W_sk (its fluid neighbours' half of the eq. [47]
+    load, the change over the step), and the fluid rows see that motion in their divergence: row i gains
+    B_i = -(rho/rho_s) sum_s V_s grad W_is . (sum_k V_k p_k grad W_sk). With equal fluid volumes B is
+    symmetric and x.Bx = (rho/rho_s) sum_s (V_s/V) |sum_k V x_k grad W_sk|^2 >= 0, so A + B stays SPD.
+    The change, not the pressure itself: at rest p = p_old and the static load is the prescribed one
+    (with B p alone a solid held still by its elastic forces would be taken to recede under the water's
+    pressure every step). Owns ``gs``: sum_k V_k dn_k grad W_sk at each solid particle."""
+
+    def __init__(self, fluid):
+        self.ps, self.surf, self.ppe = fluid.ps, fluid.surface, fluid.ppe
+        self.gs = ti.Vector.field(2, float, self.ps.x.shape[0])
+
+    @ti.func
+    def _pair_mob(self, i, j, acc: ti.template()):
+        # acc.v += V_j dn_j grad W_ij over fluid unknowns j, dn = z + beta d (acc.s carries beta)
+        ps, cg = self.ps, self.ppe.cg
+        rab = ps.xs[i] - ps.xs[j]
+        if ps.kind[j] == Kind.FLUID and self.ppe.unknown(j) and rab.norm_sqr() < (SUPPORT * ps.h) ** 2:
+            acc.v += ps.volume(j) * (cg.z[j] + acc.s * cg.d[j]) * grad_w(rab, ps.h)
+
+    @ti.func
+    def prepare(self, beta, act):
+        """gs at every solid particle for the direction dn = z + beta d (act = 0: an inactive CG
+        iteration, skipped): a top-level loop, before the product's rows."""
+        ps = self.ps
+        for i in range(ps.n):
+            if act == 1 and ps.kind[i] == Kind.SOLID:
+                acc = Sum(s=beta, v=ti.Vector.zero(float, 2))
+                if self.ppe.unknown(i):  # its listed neighbours hold every fluid unknown near it
+                    self.ppe.pairs.for_each(i, ps.xs[i], ps.grid, self._pair_mob, acc)
+                elif self.surf.cls[i] != PClass.IDLE:  # dry (Dirichlet): no list of its own
+                    ps.grid.for_each_neighbor(i, ps.xs[i], self._pair_mob, acc)
+                self.gs[i] = acc.v
+
+    @ti.func
+    def pair(self, j, rab):
+        """The operator's term of fluid row i from solid neighbour j (subtracted)."""
+        ps = self.ps
+        return ps.rho / ps.solid_rho(j) * ps.volume(j) * grad_w(rab, ps.h).dot(self.gs[j])
+
+    @ti.func
+    def _pair_rhs(self, i, j, acc: ti.template()):
+        ps = self.ps
+        rab = ps.xs[i] - ps.xs[j]
+        if ps.kind[j] == Kind.SOLID and self.surf.cls[j] != PClass.IDLE and rab.norm_sqr() < (SUPPORT * ps.h) ** 2:
+            acc.s -= ps.rho / ps.solid_rho(j) * ps.volume(j) * grad_w(rab, ps.h).dot(self.gs[j])
+
+    @ti.func
+    def rhs(self):
+        """b += B p_old (p_old: last step's pressure, the warm start), so that the solve sees the motion
+        of the pressure's change. Top-level loops, after every row's b; the CG's z is scratch here."""
+        ps, ppe = self.ps, self.ppe
+        for i in range(ps.n):
+            ppe.cg.z[i] = ps.p[i] if ppe.unknown(i) else 0.0
+        self.prepare(0.0, 1)
+        for i in range(ps.n):
+            if ps.kind[i] == Kind.FLUID and ppe.unknown(i):
+                acc = Sum(s=0.0, v=ti.Vector.zero(float, 2))
+                ps.grid.for_each_neighbor(i, ps.xs[i], self._pair_rhs, acc)
+                ppe.b[i] += acc.s
 
 
 @ti.data_oriented
 class Coupling:
-    def __init__(self, fluid, solid, kind_fluid, kind_solid, idle_class, relaxation=1.0, load_neighbours="fluid"):
-        self.omega = float(relaxation)
-        self.with_solid = load_neighbours == "fluid_and_solid"
-        self.f = fluid
-        self.s = solid
-        self.KF = int(kind_fluid)
-        self.KS = int(kind_solid)
-        self.IDLE = int(idle_class)
-        self.offset = int(fluid.solid_offset)
+    """Solid particles synced into the fluid set, the eq. [47] load, the momentum-exchange check."""
+
+    def __init__(self, cfg, fluid, solid):
+        self.omega = float(cfg.coupling.relaxation)
+        self.ps, self.surf, self.s = fluid.ps, fluid.surface, solid
+        self.offset = int(fluid.ps.solid_offset)
         self.net = ti.Vector.field(2, float, 2)  # 0: fluid -> solid, 1: solid -> fluid
+        self.mobile = MobileSolid(fluid) if cfg.coupling.ppe_solid == "mobile" else None
+        fluid.couple(self)
 
     @ti.kernel
     def sync_in(self):
-        f, s = self.f, self.s
-        for i in range(f.n):
-            if f.kind[i] == self.KS:
-                k = f.oid[i] - self.offset
+        ps, s = self.ps, self.s
+        for i in range(ps.n):
+            if ps.kind[i] == Kind.SOLID:
+                k = ps.oid[i] - self.offset
                 xk = s.X0[k] + s.u[k]
-                f.x[i] = xk
-                f.xs[i] = xk
-                f.v[i] = s.v[k]
-                f.vb[i] = s.v[k]
+                ps.x[i] = xk
+                ps.xs[i] = xk
+                ps.v[i] = s.v[k]
+                ps.vb[i] = s.v[k]
 
     @ti.func
     def _pair_load(self, i, j, acc: ti.template()):
-        f = self.f
-        rab = f.xs[i] - f.xs[j]
-        near = j != i and rab.norm_sqr() < (SUPPORT * f.h) ** 2
-        if near and (f.kind[j] == self.KF or (ti.static(self.with_solid) and f.kind[j] == self.KS)):
-            acc += f.volume(j) * (f.p[i] + f.p[j]) * grad_w(rab, f.h)  # eq. [47]
+        ps = self.ps
+        rab = ps.xs[i] - ps.xs[j]
+        if ps.near(i, j, rab.norm_sqr()) and ps.kind[j] == Kind.FLUID:
+            acc += ps.volume(j) * (ps.p[i] + ps.p[j]) * grad_w(rab, ps.h)  # eq. [47]
 
     @ti.kernel
     def load(self):
-        """Pressure acceleration on every solid particle, into solid.f_fluid (eq. [47])."""
-        f, s = self.f, self.s
-        for i in range(f.n):
-            if f.kind[i] == self.KS:
-                k = f.oid[i] - self.offset
+        """Pressure acceleration on every solid particle, into solid.f_fluid (eq. [47], relaxed)."""
+        ps, s = self.ps, self.s
+        for i in range(ps.n):
+            if ps.kind[i] == Kind.SOLID:
+                k = ps.oid[i] - self.offset
                 acc = ti.Vector.zero(float, 2)
-                if f.cls[i] != self.IDLE:
-                    f.grid.for_each_neighbor(i, f.xs[i], self._pair_load, acc)
-                rho_s = s.rho0[s.block[k]]
-                a = -acc / rho_s
+                if self.surf.cls[i] != PClass.IDLE:
+                    ps.grid.for_each_neighbor(i, ps.xs[i], self._pair_load, acc)
+                a = -acc / s.rho0[s.block[k]]
                 if s.clamped[k]:
                     a = ti.Vector.zero(float, 2)
                 s.f_fluid[k] = self.omega * a + (1.0 - self.omega) * s.f_fluid[k]
 
     @ti.func
     def _pair_cross(self, i, j, acc: ti.template()):
-        f = self.f
-        rab = f.xs[i] - f.xs[j]
-        if j != i and rab.norm_sqr() < (SUPPORT * f.h) ** 2:
-            if (f.kind[i] == self.KS and f.kind[j] == self.KF) or (f.kind[i] == self.KF and f.kind[j] == self.KS):
-                acc += f.volume(j) * (f.p[i] + f.p[j]) * grad_w(rab, f.h)
+        ps = self.ps
+        rab = ps.xs[i] - ps.xs[j]
+        if ps.near(i, j, rab.norm_sqr()):
+            ki, kj = ps.kind[i], ps.kind[j]
+            if (ki == Kind.SOLID and kj == Kind.FLUID) or (ki == Kind.FLUID and kj == Kind.SOLID):
+                acc += ps.volume(j) * (ps.p[i] + ps.p[j]) * grad_w(rab, ps.h)
 
     @ti.kernel
     def _exchange(self):
-        f = self.f
+        ps = self.ps
         self.net[0] = ti.Vector.zero(float, 2)
         self.net[1] = ti.Vector.zero(float, 2)
-        for i in range(f.n):
-            if f.kind[i] == self.KS or f.kind[i] == self.KF:
+        for i in range(ps.n):
+            if ps.kind[i] == Kind.SOLID or ps.kind[i] == Kind.FLUID:
                 acc = ti.Vector.zero(float, 2)
-                f.grid.for_each_neighbor(i, f.xs[i], self._pair_cross, acc)
-                force = -f.volume(i) * acc  # m_a * (-(1/rho_a) acc) with m_a = rho_a V_a
-                if f.kind[i] == self.KS:
+                ps.grid.for_each_neighbor(i, ps.xs[i], self._pair_cross, acc)
+                force = -ps.volume(i) * acc  # m_a * (-(1/rho_a) acc) with m_a = rho_a V_a
+                if ps.kind[i] == Kind.SOLID:
                     self.net[0] += force
                 else:
                     self.net[1] += force

@@ -74,12 +74,12 @@ class ProbeSet:
         if self._solid_slot is not None:
             row += list(self.sim.solid.point_displacements(self._solid_slot).reshape(-1))
         for _, block in self._front:
-            row.append(self.sim.fluid.front(block))
+            row.append(self.sim.fluid.query.front(block))
         if len(self._points):
-            row += list(self.sim.fluid.pressure_at(self._points, self._methods))
+            row += list(self.sim.fluid.query.pressure_at(self._points, self._methods))
         row += [self.sim.fluid.u_max for _ in self._speed]
         if self._level:
-            row += list(self.sim.fluid.water_level([a for _, a in self._level]))
+            row += list(self.sim.fluid.query.water_level([a for _, a in self._level]))
         if self._force:
             row += list(self.sim.solid.fluid_force([b for _, b in self._force]).reshape(-1))
         self.rows.append(row)

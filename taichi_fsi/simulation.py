@@ -97,6 +97,10 @@ class Simulation:
         if cfg.has_fluid:
             from .fluid import FluidSolver
             self.fluid = FluidSolver(cfg, fluid_layout(cfg), wall_layout(cfg), solid=self.solid)
+        self.coupling = None
+        if self.fluid is not None and self.solid is not None:  # METHOD.md 5
+            from .coupling import Coupling
+            self.coupling = Coupling(cfg, self.fluid, self.solid)
         self._probes = ProbeSet(cfg, self)
         self._energy_budget = None
         self._y_ref = None
@@ -181,7 +185,7 @@ class Simulation:
                 self._check_solid_dt(dt / nsub, nsub)
                 t0 = time.perf_counter()
                 self.solid.advance(dt / nsub, nsub)
-                self.fluid.after_solid_advance()
+                self.coupling.sync_in()  # the solid particles of the fluid set follow
                 self.timers["solid"] += time.perf_counter() - t0
                 self.substeps_total += nsub
         else:
@@ -450,7 +454,7 @@ class Simulation:
                     "not_converged": self.pcg_not_converged,
                     "preconditioner": self.cfg.fluid_solver.pcg.preconditioner if self.fluid else None,
                     # two_level: steps whose coarse solve could not be set up (Jacobi alone then)
-                    "coarse_fallbacks": self.fluid.coarse.fallbacks if self.fluid and self.fluid.coarse else 0},
+                    "coarse_fallbacks": self.fluid.pcg.M.fallbacks if self.fluid else 0},
             "timers_s": dict(self.timers), "metrics": metrics,
             "warnings": list(self.warnings), "wall_penetration_checks": self.wall_penetration_checks,
             "particle_energy_checks": self.particle_energy_checks,

@@ -1,6 +1,8 @@
 """Particle shifting with free-surface treatment (METHOD.md section 3, eqs. [22-33]).
 
-Called by the fluid step after advection (``FluidSolver.step`` item 7), on r^{n+1}:
+Called by the fluid step after advection (:meth:`taichi_fsi.fluid.FluidSolver.step`), on r^{n+1}. The
+shift is evaluated where it acts, at r^{n+1}: its div r and correction matrix are those of the moved
+particles, not the surface geometry's at r* (:mod:`.surface`).
 
 Pass A (one neighbour loop, every fluid particle a, over fluid and boundary neighbours b):
     dr_a      = sum_b V r_ab W_ab                                   mean relative position, eq. [23]
@@ -46,8 +48,8 @@ from enum import IntEnum
 
 import taichi as ti
 
-from .fluid import Kind, PClass
-from .sph_kernel import SUPPORT, grad_w, inverse_or_identity, w
+from .particles import Kind, PClass
+from ..sph_kernel import SUPPORT, grad_w, inverse_or_identity, w
 
 
 class ShiftClass(IntEnum):
@@ -63,29 +65,26 @@ PassB = ti.types.struct(near=float, n=ti.types.vector(2, float), gv=ti.types.mat
                         gp=ti.types.vector(2, float), rb=float)
 
 
-def make(cfg, fluid):
-    return Shifter(cfg, fluid)
-
-
 @ti.data_oriented
 class Shifter:
-    """Owns the shifting scratch fields; reads and writes the fluid solver's state fields."""
+    """Owns the shifting scratch fields; reads and writes the particle set's state fields."""
 
-    def __init__(self, cfg, fluid):
+    def __init__(self, cfg, ps, surf):
         sc = cfg.shifting
-        self.f = fluid
+        self.f = ps
+        self.surf = surf
+        fluid = ps
         self.scheme = sc.scheme
         self.eps = float(sc.eps)
         self.cap = float(sc.max_shift) * fluid.h
         self.D = float(sc.fickian_D) * fluid.h ** 2
         self.chi = float(cfg.fluid_solver.free_surface.threshold)
-        self.correct = bool(cfg.fluid_solver.kernel_correction)
         self.dry_air = sc.dry_walls == "air"
         self.guard = float(sc.wall_guard) * fluid.dx
         self._allocated = False
 
     def _allocate(self):
-        """Scratch fields, sized like the fluid solver's (which may create its Shifter first)."""
+        """Scratch fields, sized like the particle set's."""
         if self._allocated:
             return
         self._allocated = True
@@ -133,9 +132,7 @@ class Shifter:
                             gc=ti.Vector.zero(float, 2), nnb=0)
                 f.grid.for_each_neighbor(i, f.xs[i], self._pair_a, acc)
                 self.div_r[i] = acc.div_r
-                Lm = ti.Matrix.identity(float, 2)
-                if ti.static(self.correct):
-                    Lm = inverse_or_identity(acc.M, 0.1)
+                Lm = inverse_or_identity(acc.M, 0.1)
                 self.L[i] = Lm
                 self.gc[i] = acc.gc
                 self.nnb[i] = acc.nnb
@@ -229,7 +226,7 @@ class Shifter:
             if f.kind[i] == Kind.FLUID:
                 f.x[i] += self.dr[i]
                 f.v[i] = self.v_new[i]
-                if f.cls[i] != PClass.SURFACE:  # Dirichlet particles keep P = 0
+                if self.surf.cls[i] != PClass.SURFACE:  # Dirichlet particles keep P = 0
                     f.p[i] = self.p_new[i]
 
     def apply(self, dt=None):

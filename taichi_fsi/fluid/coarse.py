@@ -1,5 +1,5 @@
 """Two-level preconditioner for the PPE: Jacobi plus an exact coarse correction on the cell grid
-(``fluid_solver.pcg.preconditioner: two_level``).
+(``fluid_solver.pcg.preconditioner: two_level``, the default).
 
     M^-1 r = D^-1 r + P A_c^-1 P^T r,        A_c = P^T A P
 
@@ -15,7 +15,7 @@ that part over in one step. Measured on a dense copy of the dam break's operator
 diagonal scaling over 5 levels of cells 45, this 16.
 
 What the coarse operator leaves out: the mobile solid's added term (``coupling.ppe_solid: mobile``,
-``FluidSolver._mobility``), which is positive semi-definite: the preconditioner stays SPD without
+``taichi_fsi.coupling.MobileSolid``), which is positive semi-definite: the preconditioner stays SPD without
 it and is only less sharp next to the solid.
 
 Everything is computed in a fixed order (per-row loops in parallel, the factorisation and the
@@ -28,15 +28,17 @@ Row = ti.types.struct(k=ti.i32)
 
 
 @ti.data_oriented
-class CellCoarse:
-    """Owns the coarse fields; reads the fluid solver's grid, classes, pair list and diagonal."""
+class TwoLevel:
+    """A preconditioner of :class:`~taichi_fsi.fluid.pcg.PCG`: owns the coarse fields; reads the
+    operator's grid, classes (``unknown``), pair list, pair weights and diagonal."""
+    global_pass = True  # the coarse restriction needs every residual first
 
-    def __init__(self, fluid, per_particle: int = 48):
-        self.f = fluid
-        g = fluid.grid
+    def __init__(self, op, per_particle: int = 48):
+        self.op = op
+        g = op.ps.grid
         self.nx, self.ny = g.nx, g.ny
         self.ncell = g.nx * g.ny
-        n = fluid.x.shape[0]
+        n = op.ps.x.shape[0]
         self.cid = ti.field(ti.i32, self.ncell)  # compact coarse row of an active cell, else -1
         self.row_cell = ti.field(ti.i32, self.ncell)  # cell of coarse row k
         self.first = ti.field(ti.i32, self.ncell)  # first column of row k's envelope
@@ -52,28 +54,29 @@ class CellCoarse:
     @ti.func
     def _bin_cell(self, c):
         """Mark cell c's particles as its (pcell); 1 if one of them is a PPE unknown, else 0."""
-        f = self.f
+        op = self.op
         has = 0
-        for i in range(f.grid.cell_start[c], f.grid.cell_start[c + 1]):
+        for i in range(op.ps.grid.cell_start[c], op.ps.grid.cell_start[c + 1]):
             self.pcell[i] = c
-            if f._unknown(i):
+            if op.unknown(i):
                 has = 1
         return has
 
     @ti.func
     def _pair_coarse(self, i, j, acc: ti.template()):
         # row k of A_c: -w_ij into column cid(cell j) for the unknowns j at or left of the diagonal
-        f = self.f
-        if f._unknown(j):
+        op = self.op
+        if op.unknown(j):
             kj = self.cid[self.pcell[j]]
             if kj <= acc.k:
-                r2 = (f.xs[i] - f.xs[j]).norm_sqr()
-                self.env[self.off[acc.k] + kj - self.first[acc.k]] -= f._wab(i, j, r2)
+                r2 = (op.ps.xs[i] - op.ps.xs[j]).norm_sqr()
+                self.env[self.off[acc.k] + kj - self.first[acc.k]] -= op.wab(i, j, r2)
 
     @ti.kernel
     def setup(self):
         """Number the active cells, assemble A_c in envelope storage, factorise it (serial)."""
-        f = self.f
+        op = self.op
+        grid = op.ps.grid
         for c in range(self.ncell):
             self.cid[c] = self._bin_cell(c)  # 1 / 0 for now
         for _ in range(1):  # serial numbering in cell order
@@ -113,11 +116,11 @@ class CellCoarse:
         for k in range(self.info[0]):  # assembly, one coarse row per thread, its particles in order
             if self.info[1] == 1:
                 c = self.row_cell[k]
-                for i in range(f.grid.cell_start[c], f.grid.cell_start[c + 1]):
-                    if f._unknown(i):
-                        self.env[self.off[k] + k - self.first[k]] += f.diag[i]
+                for i in range(grid.cell_start[c], grid.cell_start[c + 1]):
+                    if op.unknown(i):
+                        self.env[self.off[k] + k - self.first[k]] += op.diag[i]
                         acc = Row(k=k)
-                        f.pairs.for_each(i, f.xs[i], f.grid, self._pair_coarse, acc)
+                        op.pairs.for_each(i, op.ps.xs[i], grid, self._pair_coarse, acc)
         for _ in range(1):  # envelope Cholesky, in place: A_c = L L^T
             if self.info[1] == 1:
                 for k in range(self.info[0]):
@@ -148,17 +151,18 @@ class CellCoarse:
 
     # ---- per iteration (top-level loops: call at a kernel's top level) --------------------------
     @ti.func
-    def correct(self, act):
+    def correct(self, r: ti.template(), act):
         """rc = A_c^-1 P^T r (restriction per coarse row, then the two triangular solves, serial);
         act = 0: an inactive CG iteration, nothing done."""
-        f = self.f
+        op = self.op
+        grid = op.ps.grid
         for k in range(self.info[0]):
             if act == 1:
                 c = self.row_cell[k]
                 s = 0.0
-                for i in range(f.grid.cell_start[c], f.grid.cell_start[c + 1]):
-                    if f._unknown(i):
-                        s += f.r[i]
+                for i in range(grid.cell_start[c], grid.cell_start[c + 1]):
+                    if op.unknown(i):
+                        s += r[i]
                 self.rc[k] = s
         for _ in range(1):
             if self.info[1] == 1 and act == 1:
@@ -180,9 +184,11 @@ class CellCoarse:
                         self.rc[p] -= self.env[ok_ + p - fk] * ek
 
     @ti.func
-    def value(self, i):
-        """(P A_c^-1 P^T r)_i for an unknown i (after correct())."""
+    def value(self, i, ri):
+        """(M^-1 r)_i = r_i / A_ii + (P A_c^-1 P^T r)_i for an unknown i (after correct())."""
+        zi = ri / self.op.diag[i]
         v = 0.0
         if self.info[1] == 1:
             v = self.rc[self.cid[self.pcell[i]]]
-        return v
+        zi += v
+        return zi

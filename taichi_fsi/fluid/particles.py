@@ -1,0 +1,225 @@
+"""The fluid solver's particle set (METHOD.md 1): fluid, wall and solid-boundary particles in one set.
+
+One :class:`~taichi_fsi.neighbors.CellGrid` bins all of them; at every rebuild the integrated state is
+permuted into cell order (``oid`` keeps the layout index, so snapshots come back in the layout's
+order). Fluid particles come first in the layout (ids ``0 .. n_fluid-1``), then the walls, then the
+solid bodies' particles (``solid_offset + k`` is particle k of the SolidSolver), which the fluid sees
+as a moving boundary.
+
+Volumes: every particle holds V = dx^2, a solid particle its own solid_dx^2 (``resolution.solid_dx``):
+:meth:`ParticleSet.volume` is the one place that decides it.
+"""
+from enum import IntEnum
+
+import numpy as np
+import taichi as ti
+
+from ..neighbors import CellGrid, DomainError
+from ..sph_kernel import SUPPORT
+
+
+class Kind(IntEnum):
+    """What a particle of the fluid solver's set is."""
+    FLUID = 0
+    WALL = 1
+    SOLID = 2  # a solid body's particle, a moving boundary for the fluid
+
+
+class PClass(IntEnum):
+    """Role of a particle in the pressure solve (snapshot ``cls``)."""
+    INTERIOR = 0  # fluid, full unknown
+    BLEND = 1  # fluid, unknown, in the free-surface blend band (eq. [21])
+    SURFACE = 2  # fluid, Dirichlet P = 0
+    BOUNDARY = 3  # wall / solid in the solve
+    IDLE = 4  # wall / solid with no fluid neighbour: out of the solve, P = 0
+    DRY = 5  # wall / solid whose fluid neighbours are mostly free surface: Dirichlet P = 0
+
+
+@ti.data_oriented
+class ParticleSet:
+    """Owns the integrated state (permuted into cell order at every rebuild) and the neighbour grid."""
+
+    def __init__(self, cfg, fluid_layout, wall_layout, solid=None):
+        self.h = float(cfg.h)
+        self.dx = float(cfg.dx)
+        self.V = self.dx * self.dx
+        self.Vs = float(cfg.solid_dx) ** 2
+        self.eta2 = (0.1 * self.h) ** 2  # eq. [11]'s regularisation, shared by every Laplacian pair weight
+        blocks = list(cfg.fluids.values())
+        rhos = {b.density for b in blocks}
+        if len(rhos) != 1:
+            raise ValueError(f"fluid blocks with different densities {sorted(rhos)}: one rho per scene")
+        self.rho = float(blocks[0].density)
+        self.g = ti.Vector([float(cfg.gravity[0]), float(cfg.gravity[1])])
+        self.gnorm = float(np.hypot(*cfg.gravity))
+        self.solid = solid
+        self.n_fluid = int(fluid_layout.n)
+        self.n_wall = int(wall_layout.n)
+        self.n_solid = int(solid.n) if solid is not None else 0
+        self.solid_offset = self.n_fluid + self.n_wall  # oid of solid particle k: solid_offset + k
+        self.n = self.n_fluid + self.n_wall + self.n_solid
+        self.block_names = list(fluid_layout.names)
+        n = max(self.n, 1)
+        self.x = ti.Vector.field(2, float, n)  # r^n
+        self.xs = ti.Vector.field(2, float, n)  # r*, where the step's operators are evaluated
+        self.v = ti.Vector.field(2, float, n)
+        self.p = ti.field(float, n)
+        self.kind = ti.field(ti.i32, n)
+        self.oid = ti.field(ti.i32, n)
+        self.blk = ti.field(ti.i32, n)
+        self.vb = ti.Vector.field(2, float, n)  # prescribed boundary velocity
+        self.wet = ti.field(ti.i32, n)  # boundary particle below the free surface (last step's verdict)
+        self.nb = ti.Vector.field(2, float, n)  # boundary outward normal (zero for fluid)
+        self.state = [self.x, self.xs, self.v, self.p, self.kind, self.oid, self.blk, self.vb, self.wet, self.nb]
+        # wall particles behind the first row (all eight lattice neighbours are wall particles), by
+        # wall index (layout id - n_fluid): a fluid particle in one of their cells is through the wall
+        self.wall_inner = ti.field(ti.i32, max(self.n_wall, 1))
+        self.grid = CellGrid(cfg.domain.min, cfg.domain.max, SUPPORT * self.h, n)
+        self._load_layout(cfg, fluid_layout, wall_layout)
+
+    def _load_layout(self, cfg, fl, wl):
+        xs_, blk_ = np.zeros((0, 2)), np.zeros(0, np.int32)
+        if self.n_solid:
+            xs_ = self.solid.X0.to_numpy()[:self.n_solid]
+            blk_ = self.solid.block.to_numpy()[:self.n_solid]
+        x = np.concatenate([fl.x, wl.x, xs_]).reshape(-1, 2)
+        if wl.n:
+            self.wall_inner.from_numpy(pad(inner_lattice_points(wl.x, self.dx), self.wall_inner.shape[0]))
+        kind = np.concatenate([np.full(fl.n, int(Kind.FLUID)), np.full(wl.n, int(Kind.WALL)),
+                               np.full(self.n_solid, int(Kind.SOLID))]).astype(np.int32)
+        blk = np.concatenate([fl.block, wl.block, blk_]).astype(np.int32)
+        vb = np.zeros((self.n, 2))
+        if wl.n:
+            vb[fl.n:fl.n + wl.n] = wl.extra["velocity"]
+        if self.n_solid:
+            vb[self.solid_offset:] = self.solid.v.to_numpy()[:self.n_solid]
+        p = initial_pressure(cfg, fl, x, self.rho, self.gnorm)
+        m = self.x.shape[0]
+        for f, a in ((self.x, x), (self.xs, x), (self.v, vb.copy()), (self.p, p), (self.kind, kind),
+                     (self.oid, np.arange(self.n, dtype=np.int32)), (self.blk, blk), (self.vb, vb),
+                     (self.wet, (kind != int(Kind.FLUID)).astype(np.int32))):
+            f.from_numpy(pad(a, m))
+
+    # ---- per-particle quantities ----------------------------------------------------------------
+    @ti.func
+    def volume(self, j):
+        """Volume of particle j: V = dx^2, a solid particle's solid_dx^2 (the one place it is decided)."""
+        v = self.V
+        if ti.static(self.n_solid > 0):  # fluid-only scenes: a constant, no lookup
+            if self.kind[j] == Kind.SOLID:
+                v = self.Vs
+        return v
+
+    @ti.func
+    def vij(self, i, j):
+        """Volume weight of the PPE pair (i, j): V_i V_j / V. Row i is the Laplacian row with neighbour
+        volumes V_j, scaled by V_i / V (its right-hand side too), so the operator stays symmetric when
+        solid particles are finer than the fluid's (resolution.solid_dx); V_i = V_j = V otherwise."""
+        return self.volume(i) * self.volume(j) / self.V
+
+    @ti.func
+    def boundary_velocity(self, j):
+        """Velocity a boundary particle j shows the fluid (walls: prescribed; solid: synced each step)."""
+        return self.vb[j]
+
+    @ti.func
+    def solid_rho(self, j):
+        """Density of the solid particle j (fluid-set index)."""
+        k = self.oid[j] - self.solid_offset
+        return self.solid.rho0[self.solid.block[k]]
+
+    @ti.func
+    def near(self, i, j, r2):
+        """j is a neighbour of i: another particle inside the kernel support (r2 = |r_ij|^2)."""
+        return j != i and r2 < (SUPPORT * self.h) ** 2
+
+    # ---- the step's bookkeeping -----------------------------------------------------------------
+    @ti.kernel
+    def predict(self, dt: float):
+        """r* = r^n + dt u^n for the fluid, eq. [15]; boundaries stay."""
+        for i in range(self.n):
+            if self.kind[i] == Kind.FLUID:
+                self.xs[i] = self.x[i] + dt * self.v[i]
+            else:
+                self.xs[i] = self.x[i]
+
+    def rebuild(self):
+        """Bin r* and permute the state into cell order; a particle outside the domain is a DomainError
+        naming it by its layout id."""
+        try:
+            self.grid.build(self.xs, self.n)
+        except DomainError as e:
+            k = int(self.oid[e.index])
+            what = Kind(int(self.kind[e.index])).name.lower()
+            if k >= self.solid_offset:
+                what, k = "solid", k - self.solid_offset
+            elif k >= self.n_fluid:
+                k -= self.n_fluid
+            raise DomainError(k, e.position, f"{what} particle") from None
+        self.grid.permute(self.state, self.n)
+
+    # ---- host side ------------------------------------------------------------------------------
+    def ordered(self):
+        """Slot of each layout id (particles sit in cell order): arrays[:n][ordered()] is in layout order."""
+        oid = self.oid.to_numpy()[:self.n]
+        inv = np.empty(self.n, np.int64)
+        inv[oid] = np.arange(self.n)
+        return inv
+
+    def numpy(self, field):
+        """A per-particle field in layout order."""
+        return field.to_numpy()[:self.n][self.ordered()]
+
+    def state_of(self, k):
+        """((x, y), (vx, vy)) of the particle with layout id k."""
+        slot = int(np.flatnonzero(self.oid.to_numpy()[:self.n] == k)[0])
+        x, v = self.x[slot], self.v[slot]
+        return (float(x[0]), float(x[1])), (float(v[0]), float(v[1]))
+
+
+def initial_pressure(cfg, fl, x, rho, g):
+    """Hydrostatic start (fluids.<name>.initial_pressure): rho g (top - y) in each such block, and the
+    boundary particles under the highest top; zero elsewhere."""
+    p = np.zeros(len(x))
+    blocks = list(cfg.fluids.values())
+    for i, b in enumerate(blocks):
+        if b.initial_pressure == "hydrostatic":
+            m = np.flatnonzero(fl.block == i)
+            p[m] = rho * g * (b.shape.box.max[1] - fl.x[m, 1])
+    if len(x) > fl.n and any(b.initial_pressure == "hydrostatic" for b in blocks):
+        top = max(b.shape.box.max[1] for b in blocks)
+        p[fl.n:] = rho * g * np.clip(top - x[fl.n:, 1], 0.0, None)
+    return p
+
+
+def inner_lattice_points(x, dx):
+    """1 for each point of x (a lattice of spacing dx, n x 2) whose eight lattice neighbours
+    (+-dx on each axis, and the diagonals: in a concave corner the corner particle has its four
+    axis neighbours in the walls but faces the water diagonally) are points of x too, else 0."""
+    x = np.asarray(x, float)
+    key = np.round((x - x[0]) / dx * 4.0).astype(np.int64)  # a quarter-spacing grid: exact keys
+    have = set(map(tuple, key.tolist()))
+    out = np.zeros(len(key), np.int32)
+    for k, (a, b) in enumerate(key.tolist()):
+        out[k] = int(all((a + 4 * i, b + 4 * j) in have for i in (-1, 0, 1) for j in (-1, 0, 1)))
+    return out
+
+
+def pad(a, n):
+    """a, zero-padded (or as it is) to n rows: host arrays into fields of at least one entry."""
+    a = np.asarray(a)
+    if len(a) == n:
+        return a
+    out = np.zeros((n,) + a.shape[1:], a.dtype)
+    out[:len(a)] = a
+    return out
+
+
+def lattice_distances(h, dx, first_row=None):
+    """Distances (0 < r < support) from the origin to the points (i dx, j dx) of a square lattice,
+    rows j >= first_row (None: the full lattice)."""
+    m = int(np.ceil(SUPPORT * h / dx)) + 1
+    i, j = np.meshgrid(np.arange(-m, m + 1), np.arange(-m if first_row is None else first_row, m + 1))
+    r = np.hypot(i, j).ravel() * dx
+    return r[(r > 0) & (r < SUPPORT * h)]
+

@@ -1,0 +1,230 @@
+"""Preconditioned conjugate gradients, matrix-free, that knows nothing of the physics (METHOD.md 2).
+
+The solver takes an *operator* and a *preconditioner*:
+
+* operator: ``n``; fields ``b`` (right-hand side) and ``p`` (the solution, warm start on entry);
+  ``unknown(i)`` (ti.func: rows in the solve); ``pre_apply(beta, act)`` (ti.func, top-level loops the
+  product needs first); ``row_product(i, dn_i, beta)`` (ti.func: (A dn)_i for the direction
+  dn = z + beta d, which the operator reads from the solver's ``z`` and ``d``: the CG's direction
+  update is fused into the product); ``attach(cg)``. The fluid's is
+  :class:`~taichi_fsi.fluid.ppe.PressurePoisson`.
+* preconditioner: ``prepare()`` (per solve, host; True if it is fully on), ``global_pass`` (True if
+  ``correct(r, act)`` needs every residual first), ``correct(r, act)`` (ti.func, top-level loops),
+  ``value(i, r_i)`` (ti.func: (M^-1 r)_i), ``fallbacks``. :class:`Jacobi` here, and
+  :class:`~taichi_fsi.fluid.coarse.TwoLevel`.
+
+Alpha, beta and the stopping test stay on the device: one kernel launch per iteration, and the host
+reads the residual once per iteration to stop. Dot products are summed in a fixed order: each row's
+term into a field, chunks of RED_CHUNK rows summed in parallel, the chunk sums serially; a parallel
+``red[k] += term`` adds in the order the threads happen to run, so two runs of the same scene would
+differ in the last bits and, in a chaotic flow (the elastic gate), by millimetres after 0.1 s.
+"""
+import math
+
+import taichi as ti
+
+RED_CHUNK = 64
+
+
+@ti.data_oriented
+class Jacobi:
+    """M^-1 r = r / A_ii (METHOD.md 2's baseline)."""
+    global_pass = False
+
+    def __init__(self, op):
+        self.op = op
+        self.fallbacks = 0
+
+    def prepare(self):
+        return True
+
+    @ti.func
+    def correct(self, r: ti.template(), act):
+        pass
+
+    @ti.func
+    def value(self, i, ri):
+        return ri / self.op.diag[i]
+
+
+@ti.data_oriented
+class PCG:
+    """Owns the CG vectors and reductions (red: 0 d.q, 1 r.z, 2 r.r, 3 |b|^2, 4 previous r.z, 5 iterations)."""
+
+    def __init__(self, op, precond, tol, max_iter):
+        self.op, self.M = op, precond
+        self.tol, self.max_iter = float(tol), int(max_iter)
+        self.n = op.n
+        m = op.b.shape[0]
+        self.r = ti.field(float, m)
+        self.z = ti.field(float, m)
+        self.q = ti.field(float, m)
+        self.d = ti.field(float, m)  # CG direction
+        self.dn = ti.field(float, m)  # next direction (written by the product, copied to d by the update)
+        self.red = ti.field(float, 6)
+        self.n_chunks = (m + RED_CHUNK - 1) // RED_CHUNK
+        self.term = ti.Vector.field(2, float, m)  # per-row terms of the dot products (summed in order)
+        self.part = ti.Vector.field(2, float, self.n_chunks)  # their chunk sums
+        op.attach(self)
+
+    # ---- ordered reductions ---------------------------------------------------------------------
+    @ti.func
+    def _sum_terms(self):
+        """Chunk sums of the per-row terms, each chunk by one thread in a fixed order (top-level: parallel)."""
+        for c in range(self.n_chunks):
+            s = ti.Vector([0.0, 0.0])
+            for i in range(c * RED_CHUNK, ti.min((c + 1) * RED_CHUNK, self.n)):
+                s += self.term[i]
+            self.part[c] = s
+
+    @ti.func
+    def _total(self):
+        """The chunk sums added in chunk order (call inside a one-iteration loop: serial)."""
+        t = ti.Vector([0.0, 0.0])
+        for c in range(self.n_chunks):
+            t += self.part[c]
+        return t
+
+    @ti.kernel
+    def _reduce_into(self, k0: ti.i32, k1: ti.i32):
+        """red[k0], red[k1] = the ordered sums of term[:, 0], term[:, 1] (k < 0: not stored)."""
+        self._sum_terms()
+        for _ in range(1):
+            t = self._total()
+            if k0 >= 0:
+                self.red[k0] = t[0]
+            if k1 >= 0:
+                self.red[k1] = t[1]
+
+    # ---- the steps of a solve -------------------------------------------------------------------
+    @ti.kernel
+    def _b_terms(self):
+        for i in range(self.n):
+            self.term[i] = ti.Vector([self.op.b[i] ** 2, 0.0])  # b = 0 off the unknowns
+
+    @ti.func
+    def _apply_row(self, i, beta):
+        """dn_i = z_i + beta d_i, q_i = (A dn)_i; returns dn_i q_i."""
+        di = self.z[i] + beta * self.d[i]
+        self.dn[i] = di
+        qi = self.op.row_product(i, di, beta)
+        self.q[i] = qi
+        return di * qi
+
+    @ti.kernel
+    def _apply_rows(self, beta: float):
+        """q = A (z + beta d) on the unknowns; term[:, 0] = dn . q."""
+        self.op.pre_apply(beta, 1)
+        for i in range(self.n):
+            if self.op.unknown(i):
+                self.term[i] = ti.Vector([self._apply_row(i, beta), 0.0])
+            else:
+                self.dn[i] = 0.0
+                self.q[i] = 0.0
+                self.term[i] = ti.Vector([0.0, 0.0])
+
+    @ti.kernel
+    def _copy_p_to_z(self):
+        for i in range(self.n):
+            self.z[i] = self.op.p[i]
+
+    @ti.kernel
+    def _residual0_rows(self):
+        """r = b - q (q = A p0), z = M^-1 r; term = (r.r, r.z)."""
+        for i in range(self.n):
+            if self.op.unknown(i):
+                self.r[i] = self.op.b[i] - self.q[i]
+        if ti.static(self.M.global_pass):
+            self.M.correct(self.r, 1)
+        for i in range(self.n):
+            if self.op.unknown(i):
+                ri = self.r[i]
+                zi = self.M.value(i, ri)
+                self.z[i] = zi
+                self.term[i] = ti.Vector([ri * ri, ri * zi])
+            else:
+                self.r[i] = 0.0
+                self.z[i] = 0.0
+                self.term[i] = ti.Vector([0.0, 0.0])  # stays 0 for the whole solve (the unknowns are fixed)
+
+    @ti.kernel
+    def _iterate(self, first: ti.i32, tol2: float, max_iter: ti.i32):
+        """One PCG iteration (alpha, beta and the stopping test on the device)."""
+        op, M = self.op, self.M
+        act = 0
+        if self.red[2] > tol2 * self.red[3] and self.red[5] < max_iter:
+            act = 1
+        beta = 0.0
+        if first == 0 and self.red[4] != 0.0:
+            beta = self.red[1] / self.red[4]
+        op.pre_apply(beta, act)
+        for i in range(self.n):  # q = A (z + beta d)
+            if act == 1 and op.unknown(i):
+                self.term[i][0] = self._apply_row(i, beta)
+        self._sum_terms()
+        for _ in range(1):
+            self.red[0] = self._total()[0]  # d.q (inactive: unused)
+        alpha = 0.0
+        if act == 1:
+            if self.red[0] > 0.0:
+                alpha = self.red[1] / self.red[0]
+            self.red[4] = self.red[1]
+            self.red[5] += 1.0
+        for i in range(self.n):  # p += alpha d, r -= alpha q, z = M^-1 r
+            if act == 1 and op.unknown(i):
+                dn = self.dn[i]
+                self.d[i] = dn
+                op.p[i] += alpha * dn
+                ri = self.r[i] - alpha * self.q[i]
+                self.r[i] = ri
+                if ti.static(not M.global_pass):
+                    zi = M.value(i, ri)
+                    self.z[i] = zi
+                    self.term[i][1] = ri * zi
+                self.term[i][0] = ri * ri
+        if ti.static(M.global_pass):  # the preconditioner needs every r first
+            M.correct(self.r, act)
+            for i in range(self.n):
+                if act == 1 and op.unknown(i):
+                    ri = self.r[i]
+                    zi = M.value(i, ri)
+                    self.z[i] = zi
+                    self.term[i][1] = ri * zi
+        self._sum_terms()  # (inactive: the terms are unchanged, so are r.z and r.r)
+        for _ in range(1):
+            t = self._total()
+            self.red[1] = t[1]
+            self.red[2] = t[0]
+
+    def apply(self, beta: float):
+        """q = A (z + beta d) and red[0] = dn . q (ordered sum)."""
+        self._apply_rows(beta)
+        self._reduce_into(0, -1)
+
+    def solve(self):
+        """PCG on A p = b over the unknowns, warm-started from p. Returns (iters, rel_res, ok)."""
+        self._b_terms()
+        self._reduce_into(3, -1)
+        self.M.prepare()
+        self._copy_p_to_z()
+        self.apply(0.0)  # q = A p0 (d is irrelevant with beta = 0)
+        self._residual0_rows()
+        self._reduce_into(2, 1)
+        bb = float(self.red[3])
+        if bb == 0.0:
+            bb = 1.0
+            self.red[3] = bb
+        self.red[5] = 0.0
+        tol2 = self.tol ** 2
+        rr = float(self.red[2])
+        first, it = 1, 0
+        while rr > tol2 * bb and it < self.max_iter:
+            self._iterate(first, tol2, self.max_iter)
+            first = 0
+            rr = float(self.red[2])
+            it_new = int(self.red[5])
+            if it_new == it:  # no progress possible (breakdown): stop and report
+                break
+            it = it_new
+        rel = math.sqrt(rr / bb)
+        return it, rel, rel <= self.tol

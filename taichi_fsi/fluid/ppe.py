@@ -1,0 +1,257 @@
+"""The pressure Poisson equation (METHOD.md 2, eqs. [12, 17, 20, 21]), matrix-free.
+
+    -lap P_a = -(rho / dt) div u*_a                                                        eq. [20]
+    div u*_a = sum_b V_b (u*_b - u*_a) . L_a grad W_ab                                     eq. [17]
+    (A P)_a  = sum_b w_ab (P_a - P_b) + s_a P_a,   w_ab = -2 V_ab r_ab . grad W_ab / (r_ab^2 + eta^2)
+
+``w_ab >= 0`` is the negative of eq. [12] times rho (V_ab = V_a V_b / V, the particle set's ``vij``),
+so A is a weighted graph Laplacian, symmetric; the extra diagonal ``s_a >= 0`` keeps it positive
+definite once the Dirichlet rows (SURFACE, DRY: P = 0) are removed. The unknowns are the INTERIOR,
+BLEND and BOUNDARY particles; boundary rows see only their fluid neighbours' divergence (the relative
+motion of two boundary particles, an elastic body's own strain rate, is not the fluid's).
+
+Rows and their extra diagonal s_a:
+
+* wall rows (BOUNDARY): ``boundary_regularization * sum_b w_ab``, a weak pin, so that a pocket of fluid
+  against a wall with no surface particle does not make A singular;
+* next to the free surface: ghost neighbours holding the linear extension through P = 0,
+  ``P_ghost = -P_a``: ``2 (w_full - sum_b w_ab)`` (w_full the full lattice's sum); without it the
+  truncated Laplacian puts ~1.5 rho g dx under the surface row instead of rho g dx;
+* the blend band (``free_surface.blend``): ``row``, Skillen et al.'s row blend alpha (Poisson row) +
+  (1 - alpha) (P = 0 row), divided by alpha: an extra ``(1 - alpha) / alpha`` times the row's own
+  diagonal, so P goes to 0 continuously as a particle nears the surface class (the ghosts are then
+  weighted by how Dirichlet the nearest surface-side neighbour is); ``scale``, the band solved like
+  interior rows and its pressure multiplied by alpha afterwards (:meth:`PressurePoisson.finish`).
+
+Optional source (``density_invariance`` gamma, Asai et al. 2012): ``gamma rho (sigma - sigma0) /
+(sigma0 dt^2)`` on interior rows (with the row blend faded out towards the surface as the blend is).
+
+The coupling's mobile-solid term (``coupling.ppe_solid: mobile``) enters as ``solid_term``
+(:class:`taichi_fsi.coupling.MobileSolid`): a right-hand side part and an extra symmetric positive
+semi-definite part of the operator.
+
+After the solve: the blend scaling, P = 0 off the unknowns, optional clipping of negative pressure,
+and with ``wall_pressure: adami_strict`` the boundary pressure seen by the gradient re-extrapolated
+from the fluid (Adami et al. 2012), hydrostatic to the wall particle, clamped at 0.
+"""
+import math
+
+import numpy as np
+import taichi as ti
+
+from .particles import Kind, PClass, lattice_distances
+from ..neighbors import PairList
+from ..sph_kernel import SUPPORT, dw_dr_np, grad_w, r_dw_dr, w, w_np
+
+Div = ti.types.struct(div=float, diag=float, bdir=float, n_surf=ti.i32, near=float, cnt=ti.i32)
+Sum = ti.types.struct(s=float, v=ti.types.vector(2, float))
+Ext = ti.types.struct(pw=float, rw=ti.types.vector(2, float), ws=float)
+
+
+@ti.data_oriented
+class PressurePoisson:
+    """Owns the right-hand side b, the diagonal, the rows' neighbour lists; the operator of the PCG
+    (``n``, ``b``, ``p``, ``unknown``, ``pre_apply``, ``row_product``)."""
+
+    def __init__(self, cfg, ps, surf, visc):
+        fs = cfg.fluid_solver
+        self.ps, self.surf, self.visc = ps, surf, visc
+        self.n = ps.n
+        self.p = ps.p
+        self.rho = ps.rho
+        self.reg = float(fs.boundary_regularization)
+        self.gamma = float(fs.density_invariance)
+        self.row_blend = fs.free_surface.blend == "row"
+        self.clip_negative = fs.negative_pressure == "clip"
+        self.wall_extrapolate = fs.wall_pressure == "adami_strict"
+        self.w_full, self.sigma0 = full_support_weight(ps.h, ps.dx, ps.eta2)
+        self.solid_term = None  # coupling.MobileSolid, set by the coupling before the first step
+        self.with_solid = False
+        self.cg = None  # the solver this operator is applied in (its z, d: the direction dn = z + beta d)
+        n = ps.x.shape[0]
+        self.b = ti.field(float, n)
+        self.diag = ti.field(float, n)
+        self.dshift = ti.field(float, n)  # diagonal terms beyond the neighbour sum
+        self.near_fs = ti.field(ti.i32, n)  # free-surface particle or a neighbour of one
+        # the rows' neighbours, recorded by assemble and walked by every product; sized for twice the
+        # lattice count inside the support at the finest spacing (a row with more uses the grid)
+        dmin = min(ps.dx, float(cfg.solid_dx)) if ps.n_solid else ps.dx
+        self.pairs = PairList(n, int(math.ceil(2.0 * math.pi * (SUPPORT * ps.h / dmin) ** 2)) + 8)
+
+    def attach(self, cg):
+        self.cg = cg
+
+    # ---- roles of the classes -------------------------------------------------------------------
+    @ti.func
+    def dirichlet(self, c):
+        """Class c holds P = 0 (a value its neighbours' rows see): free surface, dry boundary."""
+        return c == PClass.SURFACE or c == PClass.DRY
+
+    @ti.func
+    def unknown(self, i):
+        c = self.surf.cls[i]
+        return not self.dirichlet(c) and c != PClass.IDLE
+
+    @ti.func
+    def wab(self, i, j, r2):
+        """PPE pair weight w_ab = -2 V_ab r dW/dr / (r^2 + eta^2) >= 0 (the Laplacian of eq. [12])."""
+        ps = self.ps
+        return -2.0 * ps.vij(i, j) * r_dw_dr(ti.sqrt(r2), ps.h) / (r2 + ps.eta2)
+
+    # ---- the rows -------------------------------------------------------------------------------
+    @ti.func
+    def _pair_div(self, i, j, acc: ti.template()):
+        ps, surf = self.ps, self.surf
+        rab = ps.xs[i] - ps.xs[j]
+        r2 = rab.norm_sqr()
+        if ps.near(i, j, r2):
+            gc = surf.L[i] @ grad_w(rab, ps.h)
+            if ps.kind[i] == Kind.FLUID or ps.kind[j] == Kind.FLUID:
+                acc.div += ps.volume(j) * (self.visc.us[j] - self.visc.us[i]).dot(gc)  # eq. [17]
+            cj = surf.cls[j]
+            if cj != PClass.IDLE:
+                self.pairs.put(i, acc.cnt, j)  # the pairs of row i that _pair_apply acts on
+                acc.cnt += 1
+                wab = self.wab(i, j, r2)
+                acc.diag += wab
+                if self.dirichlet(cj):
+                    acc.bdir += wab * ps.p[j]  # Dirichlet value (0 in a run; tests set others)
+                    if cj == PClass.SURFACE:
+                        acc.n_surf += 1
+                        acc.near = 1.0
+                if ti.static(self.row_blend):
+                    if cj == PClass.BLEND:  # how close to Dirichlet the nearest-to-surface neighbour is
+                        acc.near = ti.max(acc.near, 1.0 - surf.alpha(surf.div_r[j]))
+
+    @ti.func
+    def _density_source(self, i, c, acc, ai, bi, dt):
+        """bi plus the density-invariance source of row i (relaxed density invariance, Asai et al. 2012:
+        compressed -> more pressure)."""
+        if ti.static(self.row_blend):  # fades out towards the surface, as the blend does
+            if c != PClass.BOUNDARY:
+                wd = ai * (1.0 - acc.near)
+                bi += wd * self.gamma * self.rho * (self.surf.sigma[i] - self.sigma0) / (self.sigma0 * dt * dt)
+        elif c == PClass.INTERIOR and acc.n_surf == 0:
+            bi += self.gamma * self.rho * (self.surf.sigma[i] - self.sigma0) / (self.sigma0 * dt * dt)
+        return bi
+
+    @ti.func
+    def _extra_diagonal(self, c, acc, ai):
+        """s_a of the module docstring: wall pin, surface ghosts, row blend."""
+        extra = 0.0
+        if c == PClass.BOUNDARY:
+            extra = self.reg * acc.diag
+        if ti.static(self.row_blend):
+            if c != PClass.BOUNDARY and acc.near > 0.0:
+                extra = 2.0 * acc.near * ti.max(self.w_full - acc.diag, 0.0)
+            if c == PClass.BLEND:
+                a = ti.max(ai, 1e-6)
+                extra += (1.0 - a) / a * (acc.diag + extra)
+        elif c != PClass.BOUNDARY and acc.n_surf > 0:
+            extra = 2.0 * ti.max(self.w_full - acc.diag, 0.0)
+        return extra
+
+    @ti.kernel
+    def assemble(self, dt: float):
+        """Right-hand side b = -(rho/dt) div u* (+ Dirichlet values, sources) and the diagonal."""
+        ps, surf = self.ps, self.surf
+        for i in range(ps.n):
+            c = surf.cls[i]
+            self.near_fs[i] = 1 if c == PClass.SURFACE else 0
+            if not self.unknown(i):
+                self.b[i] = 0.0
+                self.diag[i] = 1.0
+            else:
+                acc = Div(div=0.0, diag=0.0, bdir=0.0, n_surf=0, near=0.0, cnt=0)
+                ps.grid.for_each_neighbor(i, ps.xs[i], self._pair_div, acc)
+                self.pairs.close(i, acc.cnt)
+                bi = -self.rho / dt * acc.div * (ps.volume(i) / ps.V) + acc.bdir  # row scaled by V_i / V
+                ai = surf.alpha(surf.div_r[i])  # 1 for interior particles
+                if ti.static(self.gamma > 0.0):
+                    bi = self._density_source(i, c, acc, ai, bi, dt)
+                extra = self._extra_diagonal(c, acc, ai)
+                self.b[i] = bi
+                self.dshift[i] = extra
+                if acc.n_surf > 0:
+                    self.near_fs[i] = 1
+                self.diag[i] = ti.max(acc.diag + extra, 1e-30)
+        if ti.static(self.with_solid):
+            self.solid_term.rhs()  # top-level loops of their own, after every row's b
+
+    # ---- the product ----------------------------------------------------------------------------
+    @ti.func
+    def _pair_apply(self, i, j, acc: ti.template()):
+        # acc.s += w_ab (dn_a - dn_b), dn = z + beta d (the CG direction update, fused); acc.v = (dn_a, beta)
+        ps, cg = self.ps, self.cg
+        rab = ps.xs[i] - ps.xs[j]
+        r2 = rab.norm_sqr()
+        cj = self.surf.cls[j]
+        if ps.near(i, j, r2) and cj != PClass.IDLE:
+            dj = 0.0
+            if not self.dirichlet(cj):
+                dj = cg.z[j] + acc.v[1] * cg.d[j]
+            acc.s += self.wab(i, j, r2) * (acc.v[0] - dj)
+            if ti.static(self.with_solid):
+                if ps.kind[i] == Kind.FLUID and ps.kind[j] == Kind.SOLID:
+                    acc.s -= self.solid_term.pair(j, rab)
+
+    @ti.func
+    def pre_apply(self, beta, act):
+        """Top-level loops the product needs first (the mobile solid's sums; act = 0: skipped)."""
+        if ti.static(self.with_solid):
+            self.solid_term.prepare(beta, act)
+
+    @ti.func
+    def row_product(self, i, di, beta):
+        """(A dn)_i with dn = z + beta d of the attached CG (di = dn_i)."""
+        acc = Sum(s=0.0, v=ti.Vector([di, beta]))
+        self.pairs.for_each(i, self.ps.xs[i], self.ps.grid, self._pair_apply, acc)
+        acc.s += self.dshift[i] * di
+        return acc.s
+
+    # ---- after the solve ------------------------------------------------------------------------
+    @ti.kernel
+    def finish(self):
+        """Blend scaling (``scale``, eq. [21], on the solved pressure: keeps A SPD), P = 0 off the
+        unknowns, optional clipping of negative pressure."""
+        surf = self.surf
+        for i in range(self.ps.n):
+            c = surf.cls[i]
+            if c == PClass.BLEND and not ti.static(self.row_blend):
+                self.p[i] *= surf.alpha(surf.div_r[i])
+            elif not self.unknown(i):
+                self.p[i] = 0.0
+            if ti.static(self.clip_negative):
+                self.p[i] = ti.max(self.p[i], 0.0)
+
+    @ti.func
+    def _pair_wallp(self, i, j, acc: ti.template()):
+        ps = self.ps
+        rab = ps.xs[i] - ps.xs[j]
+        r = rab.norm()
+        if ps.kind[j] == Kind.FLUID and r < SUPPORT * ps.h:
+            wk = w(r, ps.h)
+            acc.pw += wk * self.p[j]
+            acc.rw += wk * rab
+            acc.ws += wk
+
+    @ti.kernel
+    def extrapolate_walls(self):
+        """wall_pressure: adami_strict. P_w = max((sum_f P_f W_wf + rho g . sum_f (r_w - r_f) W_wf) /
+        sum_f W_wf, 0) on the boundary rows (clamped at 0: above the water line the extrapolation would
+        suck the fluid up)."""
+        ps = self.ps
+        for i in range(ps.n):
+            if self.surf.cls[i] == PClass.BOUNDARY:
+                acc = Ext(pw=0.0, rw=ti.Vector.zero(float, 2), ws=0.0)
+                ps.grid.for_each_neighbor(i, ps.xs[i], self._pair_wallp, acc)
+                if acc.ws > 0.0:
+                    self.p[i] = ti.max((acc.pw + self.rho * ps.g.dot(acc.rw)) / acc.ws, 0.0)
+
+
+def full_support_weight(h, dx, eta2):
+    """Over a full square lattice of spacing dx: sum_b w_ab (the PPE diagonal of an interior
+    particle) and the kernel sum sum_b V W_ab (self included), the rest state of sigma."""
+    r = lattice_distances(h, dx)
+    dw, wk = dw_dr_np(r, h), w_np(r, h)
+    return float(np.sum(-2.0 * dx * dx * r * dw / (r * r + eta2))), float(dx * dx * (np.sum(wk) + w_np(0.0, h)))

@@ -1,0 +1,178 @@
+"""The ISPH projection step (METHOD.md 2), composed from one module per stage.
+
+With r^n, u^n the state at the start of a step of dt:
+
+1. predict ``r* = r^n + dt u^n``, bin r* and permute the state into cell order   :mod:`.particles`  eq. [15]
+2. div r, the correction matrix, the classes at r*, and u*                       :mod:`.surface`,
+                                                                                 :mod:`.viscosity`  eqs. [3, 11, 13, 14, 16, 21]
+3. the PPE's rows and right-hand side                                            :mod:`.ppe`        eqs. [12, 17, 20]
+4. PCG, warm-started from the last pressure                                      :mod:`.pcg`, :mod:`.coarse`
+5. the blend, and the coupling's load on the solid                               :mod:`.ppe`, :mod:`taichi_fsi.coupling`  eqs. [21, 47]
+6. correct ``u^{n+1} = u* - dt/rho grad P`` and advect                           :mod:`.correction` eqs. [7-10, 18, 19]
+7. particle shifting                                                             :mod:`.shifting`   METHOD.md 3
+
+Solid particles are a moving boundary of the same particle set; the coupling (built by the stepper)
+attaches itself with :meth:`FluidSolver.couple`.
+"""
+import time
+
+import numpy as np
+import taichi as ti
+
+from ..timestep import fluid_dt, free_fall_speed
+from .coarse import TwoLevel
+from .correction import Correction
+from .particles import ParticleSet, pad
+from .pcg import PCG, Jacobi
+from .ppe import PressurePoisson
+from .queries import FluidQueries
+from .surface import Surface
+from .viscosity import Viscosity
+
+
+class FluidSolver:
+    """The fluid's state and its step. ``ps`` (particles), ``surface``, ``visc``, ``ppe``, ``pcg``,
+    ``correction``, ``shift`` (None without shifting) and ``query`` are its stages."""
+
+    def __init__(self, cfg, fluid_layout, wall_layout, solid=None):
+        self.cfg = cfg
+        self.ps = ps = ParticleSet(cfg, fluid_layout, wall_layout, solid)
+        self.visc = Viscosity(cfg, ps)
+        self.surface = Surface(cfg, ps, self.visc)
+        self.ppe = PressurePoisson(cfg, ps, self.surface, self.visc)
+        pc = cfg.fluid_solver.pcg
+        precond = TwoLevel(self.ppe) if pc.preconditioner == "two_level" else Jacobi(self.ppe)
+        self.pcg = PCG(self.ppe, precond, pc.tol, pc.max_iter)
+        self.correction = Correction(cfg, ps, self.surface, self.visc)
+        self.shift = None
+        if cfg.shifting.scheme != "none":
+            from .shifting import Shifter
+            self.shift = Shifter(cfg, ps, self.surface)
+        self.query = FluidQueries(ps, self.surface)
+        self.coupling = None
+        self.u_floor = free_fall_speed(cfg)
+        self.last_stats = {"pcg_iters": 0, "pcg_converged": True, "pcg_residual": 0.0}
+        if ps.n:
+            ps.rebuild()
+            self.surface.wall_normals()
+            for _ in range(2):  # classes and div r for the first snapshot (twice: dry walls settle)
+                self.surface.geometry(0.0)
+                self.surface.classify_boundary()
+
+    # ---- the particle set's sizes (the stepper's and the probes' view) --------------------------
+    @property
+    def n(self):
+        return self.ps.n
+
+    @property
+    def n_fluid(self):
+        return self.ps.n_fluid
+
+    @property
+    def n_wall(self):
+        return self.ps.n_wall
+
+    @property
+    def rho(self):
+        return self.ps.rho
+
+    def couple(self, coupling):
+        """Attach the coupling (before the first step): its load runs after the solve, and with
+        ``coupling.ppe_solid: mobile`` its term enters the PPE."""
+        self.coupling = coupling
+        self.ppe.solid_term = coupling.mobile
+        self.ppe.with_solid = coupling.mobile is not None
+
+    # ---- the step -------------------------------------------------------------------------------
+    def prepare(self, dt: float):
+        """Stages 2-3: geometry, classes, u*, the PPE's rows."""
+        self.surface.geometry(dt)
+        if self.visc.turbulent:
+            self.visc.turbulent_predict(dt)
+        self.surface.classify_boundary()
+        self.ppe.assemble(dt)
+
+    def finish_pressure(self):
+        """Stage 5 (fluid part): the blend, P = 0 off the unknowns, the walls' extrapolated pressure."""
+        self.ppe.finish()
+        if self.ppe.wall_extrapolate:
+            self.ppe.extrapolate_walls()
+
+    def step(self, dt: float) -> dict:
+        t0 = time.perf_counter()
+        self.ps.predict(dt)
+        self.ps.rebuild()
+        t1 = time.perf_counter()
+        self.prepare(dt)
+        t2 = time.perf_counter()
+        iters, rel, ok = self.pcg.solve()
+        self.finish_pressure()
+        if self.coupling is not None:
+            self.coupling.load()  # eq. [47], held over the solid's sub-steps
+        t3 = time.perf_counter()
+        self.correction.apply(dt)
+        if self.shift is not None:
+            self.shift.apply(dt)
+        ti.sync()
+        t4 = time.perf_counter()
+        self.correction.read_limits()
+        if self.visc.turbulent:
+            self.visc.nu_t_max = float(self.visc.nu_t_top[None])
+        tm = {"fluid_rebuild": t1 - t0, "fluid_prepare": t2 - t1, "fluid_pcg": t3 - t2, "fluid_correct": t4 - t3}
+        self.last_stats = {"pcg_iters": iters, "pcg_converged": ok, "pcg_residual": rel, "timers": tm}
+        return self.last_stats
+
+    # ---- time step, checkpoint ------------------------------------------------------------------
+    @property
+    def u_max(self):
+        return self.correction.u_max
+
+    def max_dt(self) -> float:
+        c, v = self.correction, self.visc
+        return fluid_dt(self.cfg.time, self.ps.h, max(c.u_max, self.u_floor), c.a_max, v.nu + v.nu_t_max)
+
+    def state_fields(self) -> dict:
+        """The integrated state (in its current cell order) for checkpoint / resume; scratch fields
+        are recomputed by the next step."""
+        return {f"state{i}": f for i, f in enumerate(self.ps.state)}
+
+    def state_scalars(self) -> dict:
+        return {"u_max": self.correction.u_max, "nu_t_max": self.visc.nu_t_max, "a_max": self.correction.a_max}
+
+    def load_state_scalars(self, d):
+        self.correction.u_max = float(d["u_max"])
+        self.visc.nu_t_max = float(d["nu_t_max"])
+        self.correction.a_max = float(d.get("a_max", 0.0))
+
+    # ---- queries --------------------------------------------------------------------------------
+    def snapshot(self) -> dict:
+        ps = self.ps
+        inv = ps.ordered()
+        get = lambda f: f.to_numpy()[:ps.n][inv]  # noqa: E731
+        x, p = get(ps.x), get(ps.p)
+        f, wl = slice(0, ps.n_fluid), slice(ps.n_fluid, ps.solid_offset)
+        out = {"fluid": {"x": x[f], "v": get(ps.v)[f], "p": p[f], "cls": get(self.surface.cls)[f],
+                         "div_r": get(self.surface.div_r)[f]},
+               "wall": {"x": x[wl], "p": p[wl]}}
+        if ps.n_solid:
+            out["solid_boundary"] = {"p": p[ps.solid_offset:ps.n]}  # fluid pressure on the solid particles
+        return out
+
+    def health(self):
+        return self.query.health()
+
+    def wall_penetration(self):
+        return self.query.wall_penetration()
+
+    def max_specific_energy(self, phi0: float) -> float:
+        return self.query.max_specific_energy(phi0)
+
+    def particle_with_energy(self, phi0: float, e: float):
+        return self.query.particle_with_energy(phi0, e)
+
+    def apply_operator(self, values: np.ndarray) -> np.ndarray:
+        """A x for x given per particle in the solver's current (cell) order; zero off the unknowns
+        (tests: the operator against a dense assembly)."""
+        self.pcg.z.from_numpy(pad(np.asarray(values, float), self.pcg.z.shape[0]))
+        self.pcg.apply(0.0)
+        return self.pcg.q.to_numpy()[:self.ps.n]

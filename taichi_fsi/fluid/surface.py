@@ -1,0 +1,172 @@
+"""The surface geometry at r* (METHOD.md 1-3, eqs. [13, 14, 21]): div r, the Oger correction matrix,
+the particle classes and the boundary's wet / dry state, computed once per step in one neighbour pass.
+
+    div r_a = -sum_b V_b r_ab . grad W_ab                                                  eq. [21]
+    L_a     = (-sum_b V_b r_ab (x) grad W_ab)^-1  (identity where |det| <= 0.1)            eqs. [13, 14]
+    sigma_a = sum_b V_b W_ab                      (self included; the density-invariance source)
+
+Fluid classes: ``div r < threshold`` (1.4) SURFACE (P = 0); ``threshold <= div r < threshold +
+blend_width`` BLEND, with ``alpha = 0.5 (1 - cos(pi (div r - threshold) / blend_width))``; INTERIOR
+above. The sums see fluid and *wet* boundary particles: a boundary particle whose fluid neighbours are
+mostly free surface (kernel-weighted ``1 - alpha`` > 1/2) is dry, DRY in the solve (P = 0) and air in
+these sums from the next step on, so a fluid particle at a wall's contact line is free surface. A
+boundary particle whose fluid kernel sum reaches ``wet_fill`` times a submerged wall particle's is
+wet whatever its neighbours' classes (water packed into a corner is no contact line). Boundary
+particles without a fluid neighbour are IDLE: out of the solve.
+
+The same pass accumulates the laminar viscous term of u* (:mod:`.viscosity`), and with the
+Smagorinsky model the velocity gradient for nu_t.
+"""
+import math
+
+import numpy as np
+import taichi as ti
+
+from .particles import Kind, PClass, lattice_distances
+from ..sph_kernel import SUPPORT, grad_w, w, w_np
+
+Geo = ti.types.struct(div_r=float, M=ti.types.matrix(2, 2, float), G=ti.types.matrix(2, 2, float),
+                      lap_u=ti.types.vector(2, float), sigma=float)
+Wet = ti.types.struct(ws=float, wsurf=float, u=ti.types.vector(2, float))
+
+
+@ti.data_oriented
+class Surface:
+    """Owns div r, L, sigma and the classes; reads the particle set, writes u* through the viscosity."""
+
+    def __init__(self, cfg, ps, visc):
+        self.ps = ps
+        self.visc = visc
+        fsc = cfg.fluid_solver.free_surface
+        self.threshold = float(fsc.threshold)
+        self.width = float(fsc.blend_width)
+        fill = float(cfg.fluid_solver.wet_fill)
+        self.wet_ws = fill * half_space_kernel_sum(ps.h, ps.dx) if fill > 0 else 1e300
+        n = ps.x.shape[0]
+        self.div_r = ti.field(float, n)
+        self.L = ti.Matrix.field(2, 2, float, n)
+        self.cls = ti.field(ti.i32, n)
+        self.sigma = ti.field(float, n)  # kernel sum sum_b V W_ab (fluid + wet boundary)
+
+    @ti.func
+    def alpha(self, div_r):
+        """Free-surface blend coefficient of eq. [21]: 0 below the threshold, 1 above the band."""
+        s = ti.min(ti.max((div_r - self.threshold) / ti.max(self.width, 1e-12), 0.0), 1.0)
+        return 0.5 * (1.0 - ti.cos(math.pi * s))
+
+    # ---- the geometry pass ----------------------------------------------------------------------
+    @ti.func
+    def _pair_geo(self, i, j, acc: ti.template()):
+        ps, visc = self.ps, self.visc
+        rab = ps.xs[i] - ps.xs[j]
+        r2 = rab.norm_sqr()
+        if ps.near(i, j, r2):
+            gw = grad_w(rab, ps.h)
+            Vj = ps.volume(j)
+            if ps.kind[j] == Kind.FLUID or ps.wet[j] != 0:  # dry boundary particles count as air
+                acc.div_r += -Vj * rab.dot(gw)  # eq. [21]
+                acc.M += -Vj * rab.outer_product(gw)  # eq. [14]
+                acc.sigma += Vj * w(ti.sqrt(r2), ps.h)
+            vj = ps.v[j]
+            if ps.kind[j] != Kind.FLUID:
+                vj = ps.boundary_velocity(j)
+            acc.G += Vj * (vj - ps.v[i]).outer_product(gw)  # velocity gradient (the Smagorinsky model)
+            if ti.static(not visc.turbulent):
+                acc.lap_u += visc.morris(Vj, visc.nu, rab, gw, r2, ps.v[i] - vj)
+
+    @ti.kernel
+    def geometry(self, dt: float):
+        """div r, L, sigma and the fluid classes at r*; laminar: u* too (turbulent: nu_t)."""
+        ps, visc = self.ps, self.visc
+        visc.nu_t_top[None] = 0.0
+        for i in range(ps.n):
+            acc = Geo(div_r=0.0, M=ti.Matrix.zero(float, 2, 2), G=ti.Matrix.zero(float, 2, 2),
+                      lap_u=ti.Vector.zero(float, 2), sigma=ps.volume(i) * w(0.0, ps.h))
+            ps.grid.for_each_neighbor(i, ps.xs[i], self._pair_geo, acc)
+            self.div_r[i] = acc.div_r
+            self.sigma[i] = acc.sigma
+            Lm = ti.Matrix.identity(float, 2)
+            det = acc.M.determinant()
+            if ti.abs(det) > 0.1:  # near-singular (sparse / splashed): identity
+                Lm = acc.M.inverse()
+            self.L[i] = Lm
+            if ps.kind[i] == Kind.FLUID:
+                c = PClass.INTERIOR
+                if acc.div_r < self.threshold:
+                    c = PClass.SURFACE
+                elif acc.div_r < self.threshold + self.width:
+                    c = PClass.BLEND
+                self.cls[i] = c
+                if ti.static(visc.turbulent):
+                    visc.nu_t[i] = visc.eddy(acc.G @ Lm.transpose())
+                else:
+                    visc.predict(i, acc.lap_u, dt)
+            else:
+                visc.nu_t[i] = 0.0
+                visc.us[i] = ps.boundary_velocity(i)
+
+    # ---- the boundary's classes -----------------------------------------------------------------
+    @ti.func
+    def _pair_wet(self, i, j, acc: ti.template()):
+        # over fluid neighbours f: sum W, sum (1 - alpha_f) W, sum W u*_f
+        ps = self.ps
+        r = (ps.xs[i] - ps.xs[j]).norm()
+        if ps.kind[j] == Kind.FLUID and r < SUPPORT * ps.h:
+            wk = w(r, ps.h)
+            a = 0.0
+            if self.cls[j] != PClass.SURFACE:
+                a = self.alpha(self.div_r[j])
+            acc.ws += wk
+            acc.wsurf += (1.0 - a) * wk
+            acc.u += wk * self.visc.us[j]
+
+    @ti.kernel
+    def classify_boundary(self):
+        """Boundary classes (IDLE without a fluid neighbour, else BOUNDARY, or DRY when dry, see the module
+        docstring) and the boundary's u* for the divergence: free slip, the boundary constrains only the
+        normal velocity, its tangential velocity is the fluid's Shepard mean (a no-slip jump would read
+        as divergence under a surge tip and blow it into spray)."""
+        ps = self.ps
+        for i in range(ps.n):
+            if ps.kind[i] != Kind.FLUID:
+                acc = Wet(ws=0.0, wsurf=0.0, u=ti.Vector.zero(float, 2))
+                ps.grid.for_each_neighbor(i, ps.xs[i], self._pair_wet, acc)
+                wet = 1 if acc.wsurf <= 0.5 * acc.ws or acc.ws >= self.wet_ws else 0
+                c = PClass.IDLE
+                if acc.ws > 0.0:
+                    c = PClass.BOUNDARY
+                    if wet == 0:
+                        c = PClass.DRY
+                self.cls[i] = c
+                ps.wet[i] = wet
+                ub = ps.boundary_velocity(i)
+                if acc.ws > 0.0:
+                    du = acc.u / acc.ws - ub
+                    n = ps.nb[i]
+                    ub += du - du.dot(n) * n
+                self.visc.us[i] = ub
+
+    @ti.func
+    def _pair_wall_normal(self, i, j, acc: ti.template()):
+        ps = self.ps
+        rab = ps.xs[i] - ps.xs[j]
+        if ps.kind[j] != Kind.FLUID and ps.near(i, j, rab.norm_sqr()):
+            acc += ps.volume(j) * grad_w(rab, ps.h)  # points into the wall
+
+    @ti.kernel
+    def wall_normals(self):
+        """Outward unit normal of each boundary particle, -grad of the boundary kernel sum (at set-up)."""
+        ps = self.ps
+        for i in range(ps.n):
+            if ps.kind[i] != Kind.FLUID:
+                acc = ti.Vector.zero(float, 2)
+                ps.grid.for_each_neighbor(i, ps.xs[i], self._pair_wall_normal, acc)
+                g = -acc
+                nrm = g.norm()
+                ps.nb[i] = g / nrm if nrm > 1e-12 / ps.h else ti.Vector.zero(float, 2)
+
+
+def half_space_kernel_sum(h, dx):
+    """sum_b W_ab over fluid lattice points for a first-row wall particle under a submerged lattice:
+    fluid rows at dx, 2 dx, ... above it (the wall row sits dx / 2 under the fluid's face)."""
+    return float(np.sum(w_np(lattice_distances(h, dx, 1), h)))

@@ -1,0 +1,75 @@
+"""The intermediate velocity u* (METHOD.md 2, eqs. [3, 11, 16]).
+
+    u*_a = u^n_a + dt (nu lap u_a + g)                                                     eq. [16]
+    (nu lap u)_a = sum_b V_b 2 nu_ab r_ab . grad W_ab / (r_ab^2 + eta^2) (u_a - u_b)        Morris, eq. [11]
+
+Laminar, nu_ab = nu and the sum rides on the surface geometry's neighbour pass
+(:meth:`~taichi_fsi.fluid.surface.Surface.geometry` calls :meth:`Viscosity.morris`). With the
+Smagorinsky model (``fluid_solver.turbulence.model: smagorinsky``, eq. [3]) nu_ab = nu + (nu_t,a +
+nu_t,b) / 2 with nu_t = (z h)^2 sqrt(2 S:S), S from the corrected velocity gradient of that same pass,
+so u* needs a second pass (:meth:`Viscosity.turbulent_predict`) once every nu_t is known. A boundary
+neighbour shows its own velocity (no slip) and the row's own nu_t.
+"""
+import taichi as ti
+
+from .particles import Kind
+from ..sph_kernel import grad_w
+
+
+@ti.data_oriented
+class Viscosity:
+    """Owns u* and the eddy viscosity; reads the particle set."""
+
+    def __init__(self, cfg, ps):
+        self.ps = ps
+        fs = cfg.fluid_solver
+        self.nu = max(b.dynamic_viscosity / b.density for b in cfg.fluids.values())
+        self.turbulent = fs.turbulence.model == "smagorinsky"
+        self.smag = (fs.turbulence.z * ps.h) ** 2
+        n = ps.x.shape[0]
+        self.us = ti.Vector.field(2, float, n)  # u*
+        self.nu_t = ti.field(float, n)
+        self.nu_t_top = ti.field(float, ())  # largest nu_t of the step (the viscous time-step limit)
+        self.nu_t_max = 0.0
+
+    @ti.func
+    def morris(self, Vj, nu: ti.template(), rab, gw, r2, dv):
+        """One pair's term of the Morris Laplacian nu lap u, eq. [11] (dv = u_a - u_b)."""
+        return Vj * 2.0 * nu * rab.dot(gw) / (r2 + self.ps.eta2) * dv
+
+    @ti.func
+    def eddy(self, G):
+        """Smagorinsky eddy viscosity (z h)^2 sqrt(2 S:S) from the corrected velocity gradient G, eq. [3]."""
+        S = 0.5 * (G + G.transpose())
+        nt = self.smag * ti.sqrt(2.0 * (S * S).sum())
+        ti.atomic_max(self.nu_t_top[None], nt)
+        return nt
+
+    @ti.func
+    def predict(self, i, lap_u, dt):
+        """u* of fluid particle i from its viscous term, eq. [16]."""
+        self.us[i] = self.ps.v[i] + dt * (lap_u + self.ps.g)
+
+    @ti.func
+    def _pair_turbulent(self, i, j, acc: ti.template()):
+        ps = self.ps
+        rab = ps.xs[i] - ps.xs[j]
+        r2 = rab.norm_sqr()
+        if ps.near(i, j, r2):
+            gw = grad_w(rab, ps.h)
+            vj = ps.v[j]
+            nu_t = self.nu_t[j]
+            if ps.kind[j] != Kind.FLUID:
+                vj = ps.boundary_velocity(j)
+                nu_t = self.nu_t[i]
+            nu_eff = self.nu + 0.5 * (self.nu_t[i] + nu_t)
+            acc += self.morris(ps.volume(j), nu_eff, rab, gw, r2, ps.v[i] - vj)
+
+    @ti.kernel
+    def turbulent_predict(self, dt: float):
+        """u* with nu + nu_t (the second pass of the Smagorinsky model)."""
+        for i in range(self.ps.n):
+            if self.ps.kind[i] == Kind.FLUID:
+                acc = ti.Vector.zero(float, 2)
+                self.ps.grid.for_each_neighbor(i, self.ps.xs[i], self._pair_turbulent, acc)
+                self.predict(i, acc, dt)
