@@ -1,4 +1,5 @@
-"""Run output: atomic file writes, probes.csv, summary.json, scene.resolved.yaml.
+"""Run output: atomic file writes, probes.csv, summary.json, scene.resolved.yaml, npz files and the
+particle-state layout they hold (``flatten_state`` / ``unflatten_state``).
 
 Every file is written to a temporary name in the same folder and renamed into place, so a crash
 never leaves a half-written file. Only this module and the renderer write into a run folder.
@@ -77,3 +78,24 @@ def write_npz(path, arrays: dict):
     buf = io.BytesIO()
     np.savez_compressed(buf, **arrays)
     atomic_write_bytes(path, buf.getvalue())
+
+
+def flatten_state(parts, t):
+    """A particle snapshot as npz arrays: "t" and "phase/key" (the states/NNNNN.npz layout)."""
+    flat = {"t": np.float64(t)}
+    for phase, d in parts.items():
+        for k, v in d.items():
+            flat[f"{phase}/{k}"] = np.asarray(v)
+    return flat
+
+
+def unflatten_state(flat):
+    """states/NNNNN.npz contents ("phase/key" arrays and "t") -> (particles dict, t)."""
+    parts = {}
+    t = float(flat["t"]) if "t" in flat else 0.0
+    for k in flat:
+        if "/" not in k:
+            continue
+        phase, key = k.split("/", 1)
+        parts.setdefault(phase, {})[key] = np.asarray(flat[k])
+    return parts, t

@@ -425,7 +425,7 @@ class Simulation:
                 self.timers["render"] += time.perf_counter() - t0
             if self.out_dir is not None and cfg.output.states:
                 io.write_npz(self.out_dir / "states" / f"{self._frame_index:05d}.npz",
-                             _flatten_state(self.particles(), self.t))
+                             io.flatten_state(self.particles(), self.t))
             self._frame_index += 1
             self._next_frame_t = self._frame_index * cfg.output.every
         if self.renderer is not None:
@@ -462,7 +462,7 @@ class Simulation:
         io.write_csv(self.out_dir / "probes.csv", cols, rows)
         if summary["status"] != "ok" and getattr(self, "_last_good", None) is not None:
             t, steps, parts = self._last_good
-            state = _flatten_state(parts, t)
+            state = io.flatten_state(parts, t)
             state["step"] = np.int64(steps)
             io.write_npz(self.out_dir / "last_good_state.npz", state)
             summary["last_good_state"] = {"file": "last_good_state.npz", "t": t, "step": steps}
@@ -535,11 +535,3 @@ def load_checkpoint(sim, path):
             part.load_state_scalars(sc)
     sim._started = True
     sim._resumed = True
-
-
-def _flatten_state(parts, t):
-    flat = {"t": np.float64(t)}
-    for phase, d in parts.items():
-        for k, v in d.items():
-            flat[f"{phase}/{k}"] = np.asarray(v)
-    return flat

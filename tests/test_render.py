@@ -51,7 +51,7 @@ def test_raster_colours_particles_and_background():
     r.splat(*spans[1], 1, 0, 0, 0, 0.0, 1.0, 0.0, 4.8, scale, 5.0)
     img = r.img.to_numpy()
     assert img.shape == (H, W, 3) and img.dtype == np.uint8
-    lut = render._lut("viridis").astype(np.uint8)  # the kernel truncates the +0.5-rounded table
+    lut = render.cmap_lut("viridis").astype(np.uint8)  # the kernel truncates the +0.5-rounded table
     px = lambda p: (int((4.8 - p[1]) * scale), int(p[0] * scale))  # (row, col), row 0 at the top
     assert tuple(img[px(x[0])]) == render.WALL_GREY
     assert tuple(img[px(x[1])]) == tuple(lut[0])  # value 0 -> low end of the colormap

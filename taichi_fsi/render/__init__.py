@@ -1,0 +1,47 @@
+"""Off-screen rendering (no window, no GPU): frames, video, snapshots and figure mirrors.
+
+Two paths, both reading numpy particle snapshots (the dict of ``Simulation.particles()``) only:
+
+- the *frame path* (``frames/NNNNN.png``, ``video.mp4``, ``snapshots/t_<time>.png``): a Taichi
+  kernel splats every particle as a disc of radius dx/2 into one image field (colour from a
+  colormap lookup table held in a field; walls grey; background white). The raster is pasted into
+  a matplotlib "chrome" template (axes in metres, colour bar with units) that is drawn once per
+  colour range, and a time stamp is drawn with PIL. Per frame there is no matplotlib call and no
+  Python loop over particles: milliseconds per frame.
+- the *figure path*: ``draw_particles(ax, parts, field, dx, ...)`` draws a snapshot on a matplotlib
+  axis (every paper-figure mirror uses it) and ``snapshot_sheet(...)`` lays several snapshots out as
+  panels of one figure (paper Fig. 7).
+
+``RunRenderer`` is driven by the stepper: ``frame(sim, index)``, ``maybe_snapshot(sim)``,
+``close(sim, summary)``; its own time (frames, snapshots, video) goes into ``sim.timers["render"]``.
+
+Modules (each imports only those above it):
+
+- ``fields``: field names, labels, colormaps and fixed colours; the values a field colours; a
+  run's colour range (``ColourRange``, ``physical_range``; the rule is in its docstring).
+- ``frame``: the Taichi ``Rasteriser``, the ``FrameComposer`` (chrome, raster, time stamp), the
+  PNG and MP4 writers.
+- ``figures``: the matplotlib figure path (``draw_particles``, ``snapshot_sheet``,
+  ``field_panels``, ``save_figure``).
+- ``run``: ``RunRenderer``, loading snapshots and states, ``render_run_dir``, ``frame_cost``.
+"""
+from ..output import flatten_state, unflatten_state
+from .fields import (BACKGROUND, CLAMP_GREY, CLASS_COLOURS, CLASS_NAMES, DISC_RADIUS, FIELD_CMAPS,
+                     FIELD_LABELS, FLUID_FLAT, SIGNED_FIELDS, SOLID_FLAT, WALL_GREY, ColourRange,
+                     class_legend_handles, cmap_lut, coloured_values, field_values, nice_ceil,
+                     physical_range, resolve_field)
+from .figures import draw_particles, field_panels, save_figure, snapshot_sheet
+from .frame import FrameComposer, Rasteriser, VideoWriter, particle_count, png_bytes, write_png
+from .run import (RunRenderer, frame_cost, layout_snapshot, load_snapshots, load_state,
+                  render_run_dir)
+
+__all__ = [
+    "BACKGROUND", "CLAMP_GREY", "CLASS_COLOURS", "CLASS_NAMES", "DISC_RADIUS", "FIELD_CMAPS",
+    "FIELD_LABELS", "FLUID_FLAT", "SIGNED_FIELDS", "SOLID_FLAT", "WALL_GREY", "ColourRange",
+    "class_legend_handles", "cmap_lut", "coloured_values", "field_values", "nice_ceil",
+    "physical_range", "resolve_field",
+    "draw_particles", "field_panels", "save_figure", "snapshot_sheet",
+    "FrameComposer", "Rasteriser", "VideoWriter", "particle_count", "png_bytes", "write_png",
+    "RunRenderer", "frame_cost", "layout_snapshot", "load_snapshots", "load_state", "render_run_dir",
+    "flatten_state", "unflatten_state",
+]
