@@ -169,9 +169,36 @@ def test_snapshot_sheet_and_draw_particles(tmp_path, scene_path):
     assert img.ndim == 3 and img.shape[0] > 100 and img.shape[1] > 100
     p = render.field_panels(tmp_path / "fig5.png", snaps[-1][0], ["uy", "sigma_xx"], cfg.dx, t=0.25)
     assert imageio.imread(p).shape[1] > imageio.imread(p).shape[0]  # panels side by side
+
+
+def test_class_sheet_draws_each_particle_in_its_class_colour_where_it_is(tmp_path):
+    """Two fluid particles, class 0 at (0, 0) and class 3 at (0.1, 0), dx = 0.02: the axes span their
+    bounding box + dx, so x = -0.02..0.12 and y = -0.02..0.02 fill the frame lines."""
+    import imageio.v2 as imageio
     cls = {"fluid": {"x": np.array([[0.0, 0.0], [0.1, 0.0]]), "cls": np.array([0, 3])}}
-    p = render.snapshot_sheet(tmp_path / "cls.png", [cls], "particle_class", 0.02)
-    assert p.exists()
+    img = imageio.imread(render.snapshot_sheet(tmp_path / "cls.png", [cls], "particle_class", 0.02))
+    img = img[:, :, :3].astype(int)
+    interior, near, surface, splashed = [(img == c).all(axis=2) for c in render.CLASS_COLOURS]
+    legend = min(np.nonzero(near)[0].min(), np.nonzero(surface)[0].min())  # only the legend has these
+    assert all(m[legend:].any() for m in (interior, near, surface, splashed))  # the legend: all four
+    for m in (interior, near, surface, splashed):
+        m[legend - 2:] = False  # the axes above the legend from here on
+    assert not near.any() and not surface.any()
+    (rb, cb), (rr, cr) = [np.nonzero(m) for m in (interior, splashed)]
+    dark = lambda line: np.nonzero(line.max(axis=1) < 100)[0]  # frame lines, ticks, labels
+    row = int(round(rb.mean()))
+    left = dark(img[row, :cb.min()]).max() - 0.5  # the frame lines either side of the particles
+    right = dark(img[row]).max()
+    scale = (right - left) / 0.14  # px per metre
+    x_px = lambda x: left + (x + 0.02) * scale
+    top, bottom = dark(img[:legend - 2, int(round(x_px(0.03)))])[[0, -1]]  # a column clear of tick labels
+    assert (bottom - top) / 0.04 == pytest.approx(scale, rel=0.02)  # equal aspect
+    for r, c, x in ((rb, cb, 0.0), (rr, cr, 0.1)):
+        assert abs(c.mean() - x_px(x)) < 2 and abs(r.mean() - (top + bottom) / 2) < 2  # where it is
+        d = c.max() - c.min() + 1
+        assert 0.9 * 0.02 * scale < d <= 0.02 * scale + 1  # a disc one dx wide
+        assert np.hypot(r - r.mean(), c - c.mean()).max() <= d / 2 + 1  # and nothing elsewhere
+        assert len(r) == pytest.approx(np.pi / 4 * d ** 2, rel=0.1)
 
 
 def test_png_writer_round_trip():
