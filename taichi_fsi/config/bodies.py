@@ -1,0 +1,230 @@
+"""Scene sections of the domain, the resolution, the time stepping and the bodies (fluid blocks,
+walls, elastic solids with their material and initial velocity)."""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Optional
+
+from .fields import (SceneError, Vec2, at_least_one, cfl_range, jitter_range, nonnegative, opt, poisson_range,
+                     positive, req)
+
+
+@dataclass(frozen=True)
+class Box:
+    """An axis-aligned rectangle given by two corners."""
+    min: Vec2 = req("lower-left corner", "m")
+    max: Vec2 = req("upper-right corner", "m")
+
+    def validate(self, path):
+        for i, ax in enumerate("xy"):
+            if not self.max[i] > self.min[i]:
+                raise SceneError(f"{path}: max.{ax} = {self.max[i]} must be > min.{ax} = {self.min[i]}")
+
+
+@dataclass(frozen=True)
+class Shape:
+    """Exactly one of the shape kinds."""
+    _one_of = True
+    box: Optional[Box] = opt(None, "filled rectangle: particles at lattice points min + (i + 1/2) dx")
+    box_outline: Optional[Box] = opt(
+        None, "a tank: the rectangle gives the inner faces; wall layers are placed outside them (walls only)")
+
+    @property
+    def kind(self) -> str:
+        return "box" if self.box is not None else "box_outline"
+
+    @property
+    def rect(self) -> Box:
+        return self.box if self.box is not None else self.box_outline
+
+
+@dataclass(frozen=True)
+class Domain:
+    min: Vec2 = req("lower-left corner of the simulation domain; particles leaving it stop the run", "m")
+    max: Vec2 = req("upper-right corner of the simulation domain", "m")
+
+    def validate(self, path):
+        Box.validate(self, path)
+
+
+@dataclass(frozen=True)
+class Resolution:
+    dx: float = req("initial particle spacing", "m", positive)
+    h_factor: float = opt(1.2, "smoothing length h = h_factor * dx (METHOD.md section 1: 1.2)", "", positive)
+    h: Optional[float] = opt(None, "smoothing length; overrides h_factor when set", "m", positive)
+    solid_dx: Optional[float] = opt(None, "particle spacing of the solid bodies (default: dx). A thin body needs 4 or more "
+                                    "particles through its thickness to bend like a plate (2 rows are 16 % soft or 22 % "
+                                    "stiff in period, docs/fluid.md); a finer solid than fluid keeps the fluid cheap. The "
+                                    "solid's smoothing length scales with it; in the fluid's pressure solve each solid "
+                                    "particle counts with its own volume solid_dx^2. Not coarser than dx when there is fluid",
+                                    "m", positive)
+
+
+@dataclass(frozen=True)
+class TimeConfig:
+    end: float = req("simulated end time", "s", positive)
+    cfl: float = opt(0.2, "fluid Courant number Cr in dt_F = Cr h / U_max", "", cfl_range)
+    viscous_cfl: float = opt(0.125, "viscous limit dt <= viscous_cfl h^2 / nu", "", cfl_range)
+    force_cfl: float = opt(0.25, "acceleration limit dt <= force_cfl sqrt(h / a_max), a_max the largest fluid "
+                           "velocity change per unit time of the last step (Monaghan's force condition; at an impact "
+                           "the pressure impulse otherwise carries a particle past the wall guard in one step; 0: off)",
+                           "", nonnegative)
+    dt: Optional[float] = opt(None, "fixed fluid time step (tests and studies); unset: from the CFL and viscous limits", "s", positive)
+    dt_max: Optional[float] = opt(None, "upper bound on the adaptive fluid step (unset: none; the CFL step already uses U_max >= the free-fall speed sqrt(2 g H))", "s", positive)
+
+
+@dataclass(frozen=True)
+class FluidBlock:
+    shape: Shape = req("region filled with fluid particles (box)")
+    density: float = opt(1000.0, "reference density rho", "kg/m^3", positive)
+    dynamic_viscosity: float = opt(1.0e-3, "dynamic viscosity mu (nu = mu / rho)", "Pa s", nonnegative)
+    initial_pressure: str = opt("hydrostatic", "initial pressure: hydrostatic (rho g depth below the block top) or zero",
+                                choices=("hydrostatic", "zero"))
+    jitter: float = opt(0.0, "a disordered start: each particle moved by a uniform random amount in [-jitter, jitter] dx "
+                        "on each axis (seeded by jitter_seed; below 0.5 each particle stays inside its own lattice "
+                        "cell). 0 keeps the lattice. For the shifting ablation: on an undisturbed lattice "
+                        "there is nothing for shifting to repair (docs/shifting.md)", "dx", jitter_range)
+    jitter_seed: int = opt(0, "seed of the jitter's random generator (the same seed, the same start)")
+
+
+@dataclass(frozen=True)
+class WallBlock:
+    shape: Shape = req("box_outline (a tank, layers outside the inner faces) or box (a rigid block)")
+    open_top: bool = opt(False, "box_outline only: leave the top face open")
+    layers: int = opt(3, "number of wall particle layers (3 fill the 2h = 2.4 dx support)", "", at_least_one)
+    velocity: Vec2 = opt([0.0, 0.0], "prescribed wall velocity seen by the pressure solve and viscosity (the wall does not move)", "m/s")
+
+
+@dataclass(frozen=True)
+class Material:
+    """Linear elastic, plane strain. Give density, poisson and one of youngs_modulus / bulk_modulus."""
+    density: float = req("reference density rho0", "kg/m^3", positive)
+    poisson: float = req("Poisson ratio nu", "", poisson_range)
+    youngs_modulus: Optional[float] = opt(None, "Young's modulus E", "Pa", positive)
+    bulk_modulus: Optional[float] = opt(None, "bulk modulus K; E = 3 K (1 - 2 nu)", "Pa", positive)
+    model: str = opt("hooke_almansi", "hooke_almansi: Cauchy stress by Hooke's law on the Euler-Almansi strain "
+                     "(METHOD.md 4, eqs. [35-39]); saint_venant_kirchhoff: second Piola-Kirchhoff stress by Hooke's "
+                     "law on the Green-Lagrange strain (hyperelastic: the same law to first order in the strain, "
+                     "with an exact stored energy)", choices=("hooke_almansi", "saint_venant_kirchhoff"))
+
+    def validate(self, path):
+        if (self.youngs_modulus is None) == (self.bulk_modulus is None):
+            raise SceneError(f"{path}: give exactly one of youngs_modulus, bulk_modulus "
+                             f"(got youngs_modulus={self.youngs_modulus}, bulk_modulus={self.bulk_modulus})")
+
+    @property
+    def E(self) -> float:
+        if self.youngs_modulus is not None:
+            return self.youngs_modulus
+        return 3.0 * self.bulk_modulus * (1.0 - 2.0 * self.poisson)
+
+    @property
+    def K(self) -> float:
+        if self.bulk_modulus is not None:
+            return self.bulk_modulus
+        return self.youngs_modulus / (3.0 * (1.0 - 2.0 * self.poisson))
+
+    @property
+    def lame_lambda(self) -> float:
+        nu = self.poisson
+        return self.E * nu / ((1 + nu) * (1 - 2 * nu))
+
+    @property
+    def shear_modulus(self) -> float:
+        return self.E / (2 * (1 + self.poisson))
+
+    @property
+    def sound_speed(self) -> float:
+        """c0 = sqrt(K / rho0), the paper's (and Gray et al.'s) solid sound speed."""
+        return self.sound_speed_at(self.density)
+
+    @property
+    def p_wave_speed(self) -> float:
+        """Plane-strain P-wave speed sqrt((lambda + 2 mu) / rho0): the fastest signal, for the time step."""
+        return self.p_wave_speed_at(self.density)
+
+    def sound_speed_at(self, rho: float) -> float:
+        """c0 of this material's moduli at density rho (a body's particle density, SolidBlock.particle_density)."""
+        return math.sqrt(self.K / rho)
+
+    def p_wave_speed_at(self, rho: float) -> float:
+        return math.sqrt((self.lame_lambda + 2 * self.shear_modulus) / rho)
+
+
+@dataclass(frozen=True)
+class CantileverMode:
+    kL: float = opt(1.875, "mode wavenumber times length (1.875: first cantilever mode)", "", positive)
+    V0: float = opt(0.01, "tip velocity over c0", "", None)
+    length: Optional[float] = opt(None, "beam length L (default: the solid shape's length in x)", "m", positive)
+
+
+@dataclass(frozen=True)
+class UniformVelocity:
+    value: Vec2 = req("initial velocity of every non-clamped particle", "m/s")
+
+
+@dataclass(frozen=True)
+class NoVelocity:
+    pass
+
+
+@dataclass(frozen=True)
+class InitialVelocity:
+    _one_of = True
+    none: Optional[NoVelocity] = opt(None, "at rest")
+    uniform: Optional[UniformVelocity] = opt(None, "uniform velocity")
+    cantilever_mode: Optional[CantileverMode] = opt(
+        None, "v_y(x) = V0 c0 f(x)/f(L) of the clamped-free mode (METHOD.md section 6); x from the clamp face")
+
+    @property
+    def kind(self) -> str:
+        for f in dataclasses.fields(self):
+            if getattr(self, f.name) is not None:
+                return f.name
+        return "none"
+
+
+@dataclass(frozen=True)
+class SolidBlock:
+    shape: Shape = req("region of the elastic body (box)")
+    material: Material = req("elastic material")
+    clamp: Optional[Shape] = opt(None, "extra particles (box) held at U = 0; may lie inside a wall, whose particles there give way")
+    initial_velocity: Optional[InitialVelocity] = opt(None, "initial velocity field (default: at rest)")
+    damping: float = opt(0.0, "Rayleigh mass-proportional damping xi, eq. [45]", "1/s", nonnegative)
+    clamp_condition: str = opt("fixed", "fixed: clamp particles keep U = 0 and carry stress (METHOD.md 4); mirror: they "
+                               "are ghosts of the body particles mirrored across the clamp face, U_ghost = -U_mirror "
+                               "(U = 0 on the face itself, second order; stress-free ghosts, the force stays the exact "
+                               "derivative of the body's strain energy). The clamp box must touch one face of the shape",
+                               choices=("fixed", "mirror"))
+    mass: str = opt("shape", "shape: the body's particles carry the mass of its box, density x box area, shared "
+                    "equally (each particle's density is scaled by box area / (particles x solid_dx^2)); a box that "
+                    "is no multiple of solid_dx keeps its mass: the 79 x 5 mm gate on a 2 mm lattice is 2 x 39 "
+                    "particles, 3.12e-4 m^2 of lattice against 3.95e-4 m^2 of gate, so each particle weighs 1.266 "
+                    "times density x solid_dx^2 (with the lattice's 79 % of the mass it peaked at 0.103 s and fell "
+                    "away from the experiment early; docs/fluid.md, session 9). lattice: each particle weighs "
+                    "density x solid_dx^2 (the box's mass minus the strips its lattice leaves out, or plus the part "
+                    "it overhangs). The moduli are the material's either way, so the body's stiffness is its "
+                    "lattice's; its wave speeds follow the particle density",
+                    choices=("shape", "lattice"))
+
+    def particle_density(self, solid_dx: float) -> float:
+        """Density rho0 each particle of this body carries (see ``mass``); the solid solver, its time step
+        and the coupling's load all use it."""
+        if self.mass == "lattice":
+            return self.material.density
+        b = self.shape.box
+        ratio = 1.0
+        for k in range(2):
+            length = b.max[k] - b.min[k]
+            ratio *= length / (lattice_count(length, solid_dx) * solid_dx)
+        if abs(ratio - 1.0) < 1e-9:  # a box that is a multiple of solid_dx: exactly the material's density
+            ratio = 1.0
+        return self.material.density * ratio
+
+
+def lattice_count(length: float, dx: float) -> int:
+    """Number of points min + (i + 1/2) dx strictly inside an interval of this length."""
+    return max(0, int(math.ceil(length / dx - 0.5 - 1e-9)))
+

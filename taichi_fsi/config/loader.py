@@ -1,0 +1,233 @@
+"""Loading a scene: the YAML file, ``--set`` overrides, and the conversion of the raw mapping into the
+frozen :class:`SceneConfig` (unknown keys, types, value rules and choices), followed by the cross-checks."""
+from __future__ import annotations
+
+import copy
+import dataclasses
+import difflib
+import math
+import typing
+from pathlib import Path
+from typing import Any, Dict, Tuple
+
+import yaml
+
+from .checks import cross_check
+from .fields import SceneError, _fmt
+from .schema import SceneConfig
+
+# ---- generic conversion --------------------------------------------------------------------------
+_HINTS: Dict[type, Dict[str, Any]] = {}
+
+
+def _hints(cls):
+    if cls not in _HINTS:
+        _HINTS[cls] = typing.get_type_hints(cls)
+    return _HINTS[cls]
+
+
+def _is_dataclass_type(tp) -> bool:
+    return isinstance(tp, type) and dataclasses.is_dataclass(tp)
+
+
+def _optional_inner(tp):
+    """X of Optional[X]."""
+    return [a for a in typing.get_args(tp) if a is not type(None)][0]
+
+
+def _to_float(value, path: str) -> float:
+    if isinstance(value, str):  # PyYAML (YAML 1.1) reads 3.25e6 as a string
+        try:
+            value = float(value)
+        except ValueError:
+            raise SceneError(f"{path} = {_fmt(value)}: must be a number") from None
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise SceneError(f"{path} = {_fmt(value)}: must be a number")
+    if not math.isfinite(value):
+        raise SceneError(f"{path} = {_fmt(value)}: must be finite")
+    return float(value)
+
+
+def _to_int(value, path: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise SceneError(f"{path} = {_fmt(value)}: must be an integer")
+    return value
+
+
+def _to_bool(value, path: str) -> bool:
+    if not isinstance(value, bool):
+        raise SceneError(f"{path} = {_fmt(value)}: must be true or false")
+    return value
+
+
+def _to_str(value, path: str) -> str:
+    if isinstance(value, bool) or not isinstance(value, (str, int)):
+        raise SceneError(f"{path} = {_fmt(value)}: must be a string")
+    return str(value)
+
+
+_SCALARS = {float: _to_float, int: _to_int, bool: _to_bool, str: _to_str}
+
+
+def _to_vector(args, value, path: str) -> tuple:
+    """Tuple[float, float] (Vec2): a list of exactly that many numbers."""
+    if not isinstance(value, (list, tuple)) or len(value) != len(args):
+        raise SceneError(f"{path} = {_fmt(value)}: must be a list of {len(args)} numbers [x, y]")
+    return tuple(_convert(a, v, f"{path}[{i}]") for i, (a, v) in enumerate(zip(args, value)))
+
+
+def _to_list(args, value, path: str) -> tuple:
+    if not isinstance(value, (list, tuple)):
+        raise SceneError(f"{path} = {_fmt(value)}: must be a list")
+    return tuple(_convert(args[0], v, f"{path}[{i}]") for i, v in enumerate(value))
+
+
+def _to_blocks(args, value, path: str) -> dict:
+    """Dict[str, Block]: named blocks, each name an identifier."""
+    if value is None:
+        return {}
+    if not isinstance(value, dict):
+        raise SceneError(f"{path} = {_fmt(value)}: must be a mapping of name -> block")
+    out = {}
+    for k, v in value.items():
+        if not isinstance(k, str) or not k.isidentifier():
+            raise SceneError(f"{path}.{k}: block names must be identifiers (letters, digits, _)")
+        out[k] = _convert(args[1], v, f"{path}.{k}")
+    return out
+
+
+_CONTAINERS = {tuple: _to_vector, list: _to_list, dict: _to_blocks}
+
+
+def _convert(tp, value, path: str):
+    origin = typing.get_origin(tp)
+    if origin is typing.Union:  # Optional[X]
+        return None if value is None else _convert(_optional_inner(tp), value, path)
+    if _is_dataclass_type(tp):
+        return _build(tp, value, path)
+    if tp in _SCALARS:
+        return _SCALARS[tp](value, path)
+    if origin in _CONTAINERS:
+        return _CONTAINERS[origin](typing.get_args(tp), value, path)
+    raise TypeError(f"unsupported schema type {tp!r} at {path}")  # programming error
+
+
+def _build(cls, value, path: str):
+    if value is None:
+        value = {}
+    if not isinstance(value, dict):
+        raise SceneError(f"{path} = {_fmt(value)}: must be a mapping with keys "
+                         f"{', '.join(f.name for f in dataclasses.fields(cls))}")
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    for key in value:
+        if key not in fields:
+            close = difflib.get_close_matches(str(key), list(fields), n=1, cutoff=0.6)
+            hint = f" (did you mean '{close[0]}'?)" if close else ""
+            where = f"{path}.{key}" if path else str(key)
+            raise SceneError(f"{where}: unknown key{hint}; allowed: {', '.join(fields)}")
+    hints = _hints(cls)
+    kwargs = {}
+    for name, f in fields.items():
+        p = f"{path}.{name}" if path else name
+        tp = hints[name]
+        if name in value:
+            v = _convert(tp, value[name], p)
+        elif f.default is not dataclasses.MISSING:
+            v = f.default
+            if v is None and _is_dataclass_type(tp) and not getattr(cls, "_one_of", False):
+                v = _build(tp, {}, p)  # nested section with all defaults
+        elif f.default_factory is not dataclasses.MISSING:
+            v = _convert(tp, f.default_factory(), p)
+        else:
+            raise SceneError(f"{p}: required key is missing ({f.metadata.get('doc', '')})")
+        meta = f.metadata
+        if v is not None and meta.get("choices") and v not in meta["choices"]:
+            raise SceneError(f"{p} = {_fmt(v)}: must be one of {', '.join(meta['choices'])}")
+        if v is not None and meta.get("check") is not None:
+            err = meta["check"](v)
+            if err:
+                raise SceneError(f"{p} = {_fmt(v)}: {err}")
+        kwargs[name] = v
+    if getattr(cls, "_one_of", False):
+        given = [k for k in fields if k in value]
+        if len(given) != 1:
+            raise SceneError(f"{path}: give exactly one of {', '.join(fields)} (got {', '.join(given) or 'none'})")
+        if value[given[0]] is None:
+            kwargs[given[0]] = _build(typing.get_args(hints[given[0]])[0], {}, f"{path}.{given[0]}")
+    obj = cls(**kwargs)
+    if hasattr(obj, "validate"):
+        obj.validate(path)
+    return obj
+
+
+# ---- loading and overrides ---------------------------------------------------------------------
+def load_raw(path) -> dict:
+    path = Path(path)
+    if not path.is_file():
+        raise SceneError(f"scene file {str(path)!r}: not found")
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as e:
+        raise SceneError(f"scene file {str(path)!r}: invalid YAML: {e}".replace("\n", " ")) from None
+    if not isinstance(raw, dict):
+        raise SceneError(f"scene file {str(path)!r}: must be a YAML mapping at the top level")
+    return raw
+
+
+def apply_overrides(raw: dict, overrides) -> dict:
+    """Apply ``key.path=value`` overrides (value parsed as YAML) to a copy of ``raw``.
+
+    ``overrides`` is a list of ``"k=v"`` strings or a mapping ``{"k.path": value}``.
+    """
+    out = copy.deepcopy(raw)
+    items = []
+    if isinstance(overrides, dict):
+        items = list(overrides.items())
+    else:
+        for s in overrides or []:
+            if "=" not in s:
+                raise SceneError(f"--set {s!r}: expected key.path=value")
+            k, v = s.split("=", 1)
+            try:
+                items.append((k.strip(), yaml.safe_load(v)))
+            except yaml.YAMLError:
+                raise SceneError(f"--set {s!r}: value is not valid YAML") from None
+    for key, value in items:
+        parts = key.split(".")
+        if not all(parts):
+            raise SceneError(f"--set {key!r}: empty path component")
+        node = out
+        for i, part in enumerate(parts[:-1]):
+            nxt = node.get(part)
+            if nxt is None:
+                nxt = node[part] = {}
+            elif not isinstance(nxt, dict):
+                raise SceneError(f"--set {key}: {'.'.join(parts[:i + 1])} is a value, not a section")
+            node = nxt
+        node[parts[-1]] = value
+    return out
+
+
+def build_scene(raw: dict) -> SceneConfig:
+    cfg = _build(SceneConfig, raw, "")
+    cross_check(cfg)
+    return cfg
+
+
+def load_scene(path, overrides=None) -> Tuple[SceneConfig, dict]:
+    """Load, override and validate a scene. Returns the config and the resolved raw mapping."""
+    raw = apply_overrides(load_raw(path), overrides or [])
+    return build_scene(raw), raw
+
+
+def resolved_dict(cfg) -> dict:
+    """The full config (defaults filled in) as plain YAML-able data."""
+    def conv(o):
+        if dataclasses.is_dataclass(o):
+            return {f.name: conv(getattr(o, f.name)) for f in dataclasses.fields(o) if getattr(o, f.name) is not None}
+        if isinstance(o, dict):
+            return {k: conv(v) for k, v in o.items()}
+        if isinstance(o, tuple):
+            return [conv(v) for v in o]
+        return o
+    return conv(cfg)

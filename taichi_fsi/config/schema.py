@@ -1,0 +1,144 @@
+"""The whole scene, :class:`SceneConfig`, with its probes, output and stability sections; the
+sections it holds come from ``bodies`` and ``solvers``."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Dict, List, Optional
+
+from .bodies import Domain, FluidBlock, Resolution, SolidBlock, TimeConfig, WallBlock
+from .fields import SceneError, Vec2, at_least_one, opt, positive, req
+from .solvers import CouplingConfig, FluidSolverConfig, ShiftingConfig, SolidSolverConfig
+
+
+PROBE_KINDS = ("solid_point", "fluid_front", "pressure", "fluid_max_speed", "water_level", "fluid_force")
+PRESSURE_PROBE_METHODS = ("shepard", "wall_extrapolated")  # FluidSolver.pressure_at codes 0, 1
+
+
+@dataclass(frozen=True)
+class Probe:
+    kind: str = req("solid_point (columns <name>_ux, <name>_uy), fluid_front (largest fluid x: <name>), "
+                    "pressure (kernel-interpolated fluid pressure at `at`: <name>), fluid_max_speed (largest fluid particle "
+                    "speed of the last step: <name>), water_level (height of the water column standing at x = at[0] "
+                    "above at[1], a wave gauge: <name>), fluid_force (the fluid's net pressure load on a solid body, the "
+                    "relaxed eq. [47] load its particles carry over the sub-steps, per unit depth: <name>_fx, <name>_fy "
+                    "in N/m)", choices=PROBE_KINDS)
+    body: Optional[str] = opt(None, "solid_point, fluid_force: the solid block; fluid_front: the fluid block (default all fluid)")
+    at: Optional[Vec2] = opt(None, "solid_point: reference position of the material point (see extrapolate); pressure: sample point; "
+                             "water_level: (gauge x, the height it measures from, e.g. the floor)", "m")
+    method: str = opt("shepard", "pressure: shepard (kernel sum over fluid and in-solve boundary particles, Shepard-"
+                      "normalised) or wall_extrapolated (fluid particles only, each value carried hydrostatically to "
+                      "the point, P_f + rho g . (x - x_f), as Adami et al. 2012 set wall pressures: for a sensor on a "
+                      "wall face, where the boundary particles hold solver values, not the fluid's pressure)",
+                      choices=PRESSURE_PROBE_METHODS)
+    extrapolate: bool = opt(True, "solid_point: read the displacement of the material point at, carried from the "
+                            "particle nearest it by that particle's deformation gradient, U_a + (F_a - I)(at - X_a) "
+                            "(exact for an affine deformation; on a body's corner the nearest particle sits half a "
+                            "spacing inside); false: the nearest particle's own displacement (before session 11)")
+
+    def validate(self, path):
+        if self.kind in ("solid_point", "pressure", "water_level") and self.at is None:
+            raise SceneError(f"{path}.at: required for a {self.kind} probe")
+        if self.kind in ("solid_point", "fluid_force") and self.body is None:
+            raise SceneError(f"{path}.body: required for a {self.kind} probe")
+        if self.kind == "fluid_force" and self.at is not None:
+            raise SceneError(f"{path}.at: a fluid_force probe takes no at (it sums over its body)")
+        if self.method != "shepard" and self.kind != "pressure":
+            raise SceneError(f"{path}.method: {self.method!r} applies to pressure probes only, not {self.kind}")
+        if not self.extrapolate and self.kind != "solid_point":
+            raise SceneError(f"{path}.extrapolate: false applies to solid_point probes only, not {self.kind}")
+
+
+RENDER_FIELDS = ("auto", "pressure", "velocity", "particle_class", "sigma_xx", "sigma_yy", "von_mises",
+                 "displacement", "uy")
+
+
+@dataclass(frozen=True)
+class OutputConfig:
+    every: float = opt(0.01, "interval between frames / states / probe-plot samples", "s", positive)
+    probe_every: Optional[float] = opt(None, "interval between probes.csv rows (default: every fluid step; "
+                                       "solid-only scenes: every/20)", "s", positive)
+    frames: bool = opt(True, "write frames/NNNNN.png")
+    video: bool = opt(True, "assemble video.mp4 while the run goes")
+    states: bool = opt(False, "write states/NNNNN.npz (particle snapshots, for `taichi-fsi render`)")
+    snapshots: List[float] = opt([], "times of named snapshot PNGs (snapshots/t_<time>.png)", "s")
+    field: str = opt("auto", "colour field of frames", choices=RENDER_FIELDS)
+    fps: int = opt(25, "video frame rate", "1/s", at_least_one)
+    image_width: int = opt(960, "frame width in pixels", "px", at_least_one)
+
+
+@dataclass(frozen=True)
+class StabilityConfig:
+    energy_growth: float = opt(10.0, "stop when total energy exceeds this factor times its running maximum scale", "", positive)
+    check_every: int = opt(1, "steps between stability checks", "", at_least_one)
+    wall_penetration: str = opt("warn", "a fluid particle through a wall's first particle row: in the lattice cell of a "
+                                "wall particle behind it (one whose eight lattice neighbours are wall particles), or within "
+                                "dx / 4 of any wall particle. Nothing pushes it back and no domain check sees it; brushing "
+                                "past the face into the first row's cells, as the run-up along a wall does, is not "
+                                "counted. warn = the first one (particle, position, step, time) goes to summary.json `warnings` and stderr, with the count of checks that "
+                                "found one (`wall_penetration_checks`), and the run goes on; stop = the run stops as "
+                                "unstable; off = not checked", choices=("warn", "stop", "off"))
+    particle_energy: str = opt("warn", "a fluid particle whose specific mechanical energy 0.5 v^2 - g . x (v the speed, potential from "
+                               "the lowest fluid particle at the start) exceeds particle_energy_factor times the largest "
+                               "at the start (a solid particle's initial 0.5 v^2 counts too): one particle is a "
+                               "negligible share of the total, so energy_growth cannot see it. warn = the first one "
+                               "(particle, position, speed, step, time) goes to summary.json `warnings` and stderr, with "
+                               "the count of checks that found one (`particle_energy_checks`; "
+                               "`particle_energy_max_ratio` is the largest ratio seen either way), and the run goes on; "
+                               "stop = the run stops as unstable; off = not checked. Skipped when the start has no "
+                               "energy to scale by (no gravity, nothing moving)", choices=("warn", "stop", "off"))
+    particle_energy_factor: float = opt(25.0, "the bound of particle_energy, in units of the start's largest specific "
+                                        "energy. The dam break's run-up jet peaks at 6.2 (a particle at 5.4 m/s); in a "
+                                        "dam break started 0.001 dx off the lattice, an impact pressure spike of 0.64 MPa "
+                                        "shot one at 24.6 m/s (107; docs/fluid.md, session 8)", "", positive)
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    name: str = req("scene name; default output folder renders/<name>/")
+    domain: Domain = req("simulation domain")
+    resolution: Resolution = req("particle resolution")
+    time: TimeConfig = req("time stepping")
+    description: str = opt("", "free text")
+    benchmark: str = opt("none", "which benchmark's metrics and figures the run computes (taichi_fsi/benchmarks/)",
+                         choices=("none", "oscillating_plate", "hydrostatic", "dam_break", "dam_break_lobovsky",
+                                  "elastic_gate", "elastic_baffle"))
+    gravity: Vec2 = opt([0.0, -9.81], "gravitational acceleration", "m/s^2")
+    fluids: Dict[str, FluidBlock] = opt({}, "named fluid blocks; absent or empty: no fluid fields or kernels")
+    walls: Dict[str, WallBlock] = opt({}, "named fixed-wall blocks")
+    solids: Dict[str, SolidBlock] = opt({}, "named elastic bodies; absent or empty: no solid fields or kernels")
+    fluid_solver: FluidSolverConfig = opt(None, "ISPH solver options")
+    shifting: ShiftingConfig = opt(None, "particle shifting")
+    solid_solver: SolidSolverConfig = opt(None, "TLSPH solver options")
+    coupling: CouplingConfig = opt(None, "fluid-structure coupling")
+    probes: Dict[str, Probe] = opt({}, "named probes written to probes.csv")
+    output: OutputConfig = opt(None, "output files")
+    stability: StabilityConfig = opt(None, "run-time stability checks")
+
+    # ---- derived quantities ----
+    @property
+    def dx(self) -> float:
+        return self.resolution.dx
+
+    @property
+    def h(self) -> float:
+        r = self.resolution
+        return r.h if r.h is not None else r.h_factor * r.dx
+
+    @property
+    def solid_dx(self) -> float:
+        r = self.resolution
+        return r.solid_dx if r.solid_dx is not None else r.dx
+
+    @property
+    def solid_h(self) -> float:
+        """The solid's smoothing length: h scaled by solid_dx / dx (the same kernel-to-spacing ratio)."""
+        return self.h * self.solid_dx / self.dx
+
+    @property
+    def has_fluid(self) -> bool:
+        return bool(self.fluids)
+
+    @property
+    def has_solid(self) -> bool:
+        return bool(self.solids)
+
