@@ -16,8 +16,7 @@ walls:
     shape: {box_outline: {min: [0.0, 0.0], max: [0.584, 1.0]}}   # tall: the run-up jet at the far wall
     open_top: true
 fluid_solver:
-  # two_level: Jacobi plus an exact coarse solve on the grid's cells (taichi_fsi/coarse.py), 6-9x fewer iterations than METHOD.md's Jacobi baseline (docs/fluid.md, session 13)
-  pcg: {tol: 1.0e-4, max_iter: 300, preconditioner: two_level}
+  pcg: {tol: 1.0e-4, max_iter: 300}
   # Skillen's row blend (continuous as a particle crosses div r = 1.4): started 0.001 dx off the lattice, 8
   # draws, with `scale` 3 stopped before 0.6 s (2 blew up at the impact, p_wall 1e11 Pa) and 5 shot particles
   # off at 13-26 m/s; with `row` 7 reach 0.6 s and none does (docs/fluid.md, session 8)

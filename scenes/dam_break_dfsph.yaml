@@ -16,7 +16,7 @@ walls:
     shape: {box_outline: {min: [0.0, 0.0], max: [4.0, 4.0]}}
     open_top: false
 fluid_solver:
-  pcg: {tol: 1.0e-4, max_iter: 300, preconditioner: two_level}
+  pcg: {tol: 1.0e-4, max_iter: 300}
   free_surface: {blend: row}          # as scenes/dam_break.yaml
 shifting: {scheme: paper}
 probes:

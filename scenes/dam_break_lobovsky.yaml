@@ -15,8 +15,7 @@ walls:
     shape: {box_outline: {min: [0.0, 0.0], max: [1.61, 1.2]}}    # closed lid at 4 H: the run-up jet stays in
     open_top: false
 fluid_solver:
-  # two_level: Jacobi plus an exact coarse solve on the grid's cells (taichi_fsi/coarse.py), 6-9x fewer iterations than METHOD.md's Jacobi baseline (docs/fluid.md, session 13)
-  pcg: {tol: 1.0e-4, max_iter: 300, preconditioner: two_level}
+  pcg: {tol: 1.0e-4, max_iter: 300}
 shifting: {scheme: paper}            # as the dam break (docs/fluid.md)
 probes:
   front: {kind: fluid_front, body: water}

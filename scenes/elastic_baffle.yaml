@@ -28,8 +28,7 @@ solids:
     clamp_condition: mirror
     material: {density: 2500, youngs_modulus: 1.0e6, poisson: 0.0}
 fluid_solver:
-  # two_level: Jacobi plus an exact coarse solve on the grid's cells (taichi_fsi/coarse.py), 6-9x fewer iterations than METHOD.md's Jacobi baseline (docs/fluid.md, session 13)
-  pcg: {tol: 1.0e-4, max_iter: 500, preconditioner: two_level}
+  pcg: {tol: 1.0e-4, max_iter: 500}
 probes:
   baffle_tip: {kind: solid_point, body: baffle, at: [0.286, 0.08]}
 output:

@@ -15,8 +15,7 @@ walls:
     shape: {box_outline: {min: [0.0, 0.0], max: [0.5, 0.4]}}
     open_top: true
 fluid_solver:
-  # two_level: Jacobi plus an exact coarse solve on the grid's cells (taichi_fsi/coarse.py), 6-9x fewer iterations than METHOD.md's Jacobi baseline (docs/fluid.md, session 13)
-  pcg: {tol: 1.0e-6, max_iter: 500, preconditioner: two_level}
+  pcg: {tol: 1.0e-6, max_iter: 500}
   # the consistent pair for still water (docs/fluid.md, session 3): a gradient exact for the linear
   # hydrostatic P and wall pressures extrapolated hydrostatically (with the PPE's own wall values the
   # wall column next to the water line is ~0.6 rho g dx too high and drives a circulation up the walls)

@@ -60,6 +60,39 @@ def test_bad_values_are_rejected_with_key_value_and_rule(override, words):
         assert w in msg, (w, msg)
 
 
+GATE = SCENES / "dam_break_elastic_gate.yaml"
+
+
+@pytest.mark.parametrize("override", [
+    "fluid_solver.kernel_correction=true", "fluid_solver.pcg.warm_start=true",
+    "fluid_solver.free_surface.ghost_extension=true", "fluid_solver.dry_boundary=dirichlet",
+    "fluid_solver.gradient_kappa=1.0", "coupling.pressure_load=eq47", "coupling.load_neighbours=fluid",
+    "solids.gate.mass=shape", "probes.gate_tip.extrapolate=true", "solid_solver.kernel_correction=true",
+])
+def test_a_removed_key_is_an_unknown_key_naming_it(override):
+    key = override.split("=")[0]
+    msg = _err([override], GATE)
+    assert msg.startswith(f"{key}: unknown key"), msg
+
+
+@pytest.mark.parametrize("override", [
+    "fluid_solver.pressure_gradient=hybrid", "fluid_solver.pressure_gradient=difference",
+    "fluid_solver.pressure_gradient=weighted", "fluid_solver.wall_pressure=adami",
+    "fluid_solver.pcg.preconditioner=none",
+])
+def test_a_removed_choice_is_rejected_with_the_ones_that_stay(override):
+    key, value = override.split("=")
+    msg = _err([override], GATE)
+    assert msg.startswith(f"{key} = '{value}': must be one of"), msg
+
+
+def test_the_preconditioner_defaults_to_two_level_and_jacobi_stays_a_choice():
+    assert load_scene(GATE)[0].fluid_solver.pcg.preconditioner == "two_level"
+    assert load_scene(GATE, ["fluid_solver.pcg.preconditioner=jacobi"])[0].fluid_solver.pcg.preconditioner == "jacobi"
+    row = next(l for l in scene_keys_markdown().splitlines() if l.startswith("| `fluid_solver.pressure_gradient`"))
+    assert row.split("|")[4].strip() == ""  # no unit
+
+
 def test_young_and_bulk_modulus_together_is_an_error():
     assert "exactly one of youngs_modulus, bulk_modulus" in _err(["solids.plate.material.youngs_modulus=1e6"])
 

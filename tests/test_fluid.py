@@ -16,7 +16,7 @@ def _box_scene(n, h_factor=1.3, gravity=(0.0, 0.0), walls=False, extra=None):
            "resolution": {"dx": dx, "h_factor": h_factor}, "time": {"end": 1.0}, "gravity": list(gravity),
            "fluids": {"w": {"shape": {"box": {"min": [0, 0], "max": [1, 1]}}, "initial_pressure": "zero"}},
            "shifting": {"scheme": "none"},
-           "fluid_solver": {"pcg": {"tol": 1e-10, "max_iter": 5000}}}
+           "fluid_solver": {"pcg": {"tol": 1e-10, "max_iter": 5000, "preconditioner": "jacobi"}}}
     if walls:
         raw["walls"] = {"t": {"shape": {"box_outline": {"min": [0, 0], "max": [1, 1.0]}}, "open_top": True}}
     raw.update(extra or {})
@@ -343,7 +343,8 @@ def test_water_pressed_into_a_dry_corner_stays_inside_the_walls(shift):
            "gravity": [35.0, -35.0],
            "fluids": {"w": {"shape": {"box": {"min": [0.2, 0.0], "max": [0.3, 0.1]}}}},
            "walls": {"t": {"shape": {"box_outline": {"min": [0.0, 0.0], "max": [0.3, 0.3]}}, "open_top": True}},
-           "shifting": {"scheme": "paper", **shift}, "output": {"every": 0.1}}
+           "shifting": {"scheme": "paper", **shift}, "output": {"every": 0.1},
+           "fluid_solver": {"pcg": {"preconditioner": "jacobi"}}}
     sim = Simulation(build_scene(raw), raw, render=False)
     while sim.t < 0.3 - 1e-9:
         sim.step()
@@ -394,7 +395,8 @@ def _pressure_under_a_sinking_surface_particle(blend):
     cfg = _box_scene(n, h_factor=1.2, gravity=(0.0, -9.81), walls=True, extra={
         "fluids": {"w": {"shape": {"box": {"min": [0, 0], "max": [1, 1]}}, "initial_pressure": "zero",
                          "dynamic_viscosity": 0.0}},
-        "fluid_solver": {"pcg": {"tol": 1e-12, "max_iter": 5000}, "free_surface": {"blend": blend}}})
+        "fluid_solver": {"pcg": {"tol": 1e-12, "max_iter": 5000, "preconditioner": "jacobi"},
+                         "free_surface": {"blend": blend}}})
     fs = _solver(cfg)
     oid0 = fs.oid.to_numpy()
     x_by_id = np.empty_like(fs.x.to_numpy())

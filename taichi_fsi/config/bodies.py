@@ -188,7 +188,9 @@ class InitialVelocity:
 
 @dataclass(frozen=True)
 class SolidBlock:
-    shape: Shape = req("region of the elastic body (box)")
+    shape: Shape = req("region of the elastic body (box); its particles carry the box's mass, density x box area, "
+                       "shared equally, also where the box is no multiple of solid_dx (their density is scaled to it; "
+                       "the moduli stay the material's)")
     material: Material = req("elastic material")
     clamp: Optional[Shape] = opt(None, "extra particles (box) held at U = 0; may lie inside a wall, whose particles there give way")
     initial_velocity: Optional[InitialVelocity] = opt(None, "initial velocity field (default: at rest)")
@@ -198,22 +200,15 @@ class SolidBlock:
                                "(U = 0 on the face itself, second order; stress-free ghosts, the force stays the exact "
                                "derivative of the body's strain energy). The clamp box must touch one face of the shape",
                                choices=("fixed", "mirror"))
-    mass: str = opt("shape", "shape: the body's particles carry the mass of its box, density x box area, shared "
-                    "equally (each particle's density is scaled by box area / (particles x solid_dx^2)); a box that "
-                    "is no multiple of solid_dx keeps its mass: the 79 x 5 mm gate on a 2 mm lattice is 2 x 39 "
-                    "particles, 3.12e-4 m^2 of lattice against 3.95e-4 m^2 of gate, so each particle weighs 1.266 "
-                    "times density x solid_dx^2 (with the lattice's 79 % of the mass it peaked at 0.103 s and fell "
-                    "away from the experiment early; docs/fluid.md, session 9). lattice: each particle weighs "
-                    "density x solid_dx^2 (the box's mass minus the strips its lattice leaves out, or plus the part "
-                    "it overhangs). The moduli are the material's either way, so the body's stiffness is its "
-                    "lattice's; its wave speeds follow the particle density",
-                    choices=("shape", "lattice"))
 
     def particle_density(self, solid_dx: float) -> float:
-        """Density rho0 each particle of this body carries (see ``mass``); the solid solver, its time step
-        and the coupling's load all use it."""
-        if self.mass == "lattice":
-            return self.material.density
+        """Density rho0 each particle of this body carries; the solid solver, its time step and the
+        coupling's load all use it. The particles carry the mass of the box, density x box area, shared
+        equally: each particle's density is the material's scaled by box area / (particles x solid_dx^2).
+        A box that is no multiple of solid_dx keeps its mass: the 79 x 5 mm gate on a 2 mm lattice is
+        2 x 39 particles, 3.12e-4 m^2 of lattice against 3.95e-4 m^2 of gate, so each particle weighs
+        1.266 times density x solid_dx^2. The moduli are the material's, so the body's stiffness is its
+        lattice's; its wave speeds follow the particle density."""
         b = self.shape.box
         ratio = 1.0
         for k in range(2):

@@ -23,17 +23,16 @@ class Probe:
                     "relaxed eq. [47] load its particles carry over the sub-steps, per unit depth: <name>_fx, <name>_fy "
                     "in N/m)", choices=PROBE_KINDS)
     body: Optional[str] = opt(None, "solid_point, fluid_force: the solid block; fluid_front: the fluid block (default all fluid)")
-    at: Optional[Vec2] = opt(None, "solid_point: reference position of the material point (see extrapolate); pressure: sample point; "
+    at: Optional[Vec2] = opt(None, "solid_point: reference position of the material point, its displacement carried from "
+                             "the particle nearest it by that particle's deformation gradient, U_a + (F_a - I)(at - X_a) "
+                             "(exact for an affine deformation; on a body's corner the nearest particle sits half a "
+                             "spacing inside); pressure: sample point; "
                              "water_level: (gauge x, the height it measures from, e.g. the floor)", "m")
     method: str = opt("shepard", "pressure: shepard (kernel sum over fluid and in-solve boundary particles, Shepard-"
                       "normalised) or wall_extrapolated (fluid particles only, each value carried hydrostatically to "
                       "the point, P_f + rho g . (x - x_f), as Adami et al. 2012 set wall pressures: for a sensor on a "
                       "wall face, where the boundary particles hold solver values, not the fluid's pressure)",
                       choices=PRESSURE_PROBE_METHODS)
-    extrapolate: bool = opt(True, "solid_point: read the displacement of the material point at, carried from the "
-                            "particle nearest it by that particle's deformation gradient, U_a + (F_a - I)(at - X_a) "
-                            "(exact for an affine deformation; on a body's corner the nearest particle sits half a "
-                            "spacing inside); false: the nearest particle's own displacement (before session 11)")
 
     def validate(self, path):
         if self.kind in ("solid_point", "pressure", "water_level") and self.at is None:
@@ -44,8 +43,6 @@ class Probe:
             raise SceneError(f"{path}.at: a fluid_force probe takes no at (it sums over its body)")
         if self.method != "shepard" and self.kind != "pressure":
             raise SceneError(f"{path}.method: {self.method!r} applies to pressure probes only, not {self.kind}")
-        if not self.extrapolate and self.kind != "solid_point":
-            raise SceneError(f"{path}.extrapolate: false applies to solid_point probes only, not {self.kind}")
 
 
 RENDER_FIELDS = ("auto", "pressure", "velocity", "particle_class", "sigma_xx", "sigma_yy", "von_mises",

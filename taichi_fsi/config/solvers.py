@@ -11,10 +11,9 @@ from .fields import at_least_one, cfl_range, nonnegative, opt, positive
 class PCGConfig:
     tol: float = opt(1.0e-6, "relative residual tolerance |r| / |b|", "", positive)
     max_iter: int = opt(1000, "iteration cap; reaching it without converging is reported (summary pcg.not_converged)", "", at_least_one)
-    preconditioner: str = opt("jacobi", "preconditioner: jacobi (METHOD.md 2), two_level (Jacobi plus an exact "
-                              "coarse correction on the neighbour grid's cells, taichi_fsi/coarse.py: several times "
-                              "fewer iterations), none", choices=("jacobi", "two_level", "none"))
-    warm_start: bool = opt(True, "start from the previous step's pressure")
+    preconditioner: str = opt("two_level", "preconditioner: two_level (Jacobi plus an exact coarse solve on the "
+                              "neighbour grid's cells, taichi_fsi/coarse.py: several times fewer iterations) or jacobi "
+                              "(METHOD.md 2's baseline)", choices=("jacobi", "two_level"))
 
 
 @dataclass(frozen=True)
@@ -32,9 +31,6 @@ class FreeSurfaceConfig:
                      "5 s transient with row, the baffle's first peak left the published spread by 0.2 mm; "
                      "docs/fluid.md sessions 5, 8 and 9)",
                      choices=("scale", "row"))
-    ghost_extension: bool = opt(True, "PPE rows next to free-surface particles get the missing kernel support as ghost "
-                                "neighbours holding the linear extension through P = 0 (an extra SPD diagonal 2 (w_full - w_a)); "
-                                "without it the truncated Laplacian over-predicts the pressure under the surface row")
 
 
 @dataclass(frozen=True)
@@ -45,39 +41,23 @@ class TurbulenceConfig:
 
 @dataclass(frozen=True)
 class FluidSolverConfig:
-    kernel_correction: bool = opt(True, "Oger kernel-gradient correction in div u* and the free-surface normal (eqs. [13, 14])")
     pcg: PCGConfig = opt(None, "pressure Poisson solve")
     free_surface: FreeSurfaceConfig = opt(None, "free-surface detection and blend")
     turbulence: TurbulenceConfig = opt(None, "turbulence model")
-    pressure_gradient: str = opt("symmetric", "pressure gradient in the correction: symmetric (eqs. [8, 10], momentum-conserving, "
-                                 "repulsive), corrected_difference (eqs. [7, 13], exact for linear P, also in truncated "
-                                 "support), or hybrid (corrected difference on free-surface particles and their neighbours, "
-                                 "symmetric elsewhere), or difference (eq. [7] uncorrected, Lind et al. 2012: no P_a sum grad W "
-                                 "self term, so the projection does not over-correct a disordered region; needs shifting)",
-                                 "; weighted: sum_b V (P_b + (kappa - 1) P_a) grad W_ab, kappa = gradient_kappa "
-                                 "(2: symmetric, 0: difference)",
-                                 choices=("symmetric", "hybrid", "corrected_difference", "difference", "weighted"))
-    gradient_kappa: float = opt(1.0, "weight kappa of the P_a sum_b V grad W_ab self term of the weighted pressure gradient "
-                                "(1: the plain neighbour sum, half the symmetric form's self term: repulsive, and the "
-                                "projection's divergence map keeps its eigenvalues above -1, see docs/fluid.md)", "", None)
-    wall_pressure: str = opt("solve", "wall pressure in the fluid's gradient: solve (the PPE's own wall unknowns), adami "
-                             "(re-extrapolated from the fluid with the hydrostatic term, Adami et al. 2012, never below the "
-                             "solved value; experimental: fixes the floor row of a still tank but went unstable in the dam "
-                             "break) or adami_strict (the extrapolation alone, clamped at 0: hydrostatic walls exactly, also "
-                             "next to the water line, where the solved value of a wall column away from the water is "
-                             "~0.6 rho g dx too high and drives a circulation; with pressure_gradient: corrected_difference "
-                             "it holds the still tank, docs/fluid.md)",
-                             choices=("solve", "adami", "adami_strict"))
+    pressure_gradient: str = opt("symmetric", "pressure gradient in the correction: symmetric (eqs. [8, 10], "
+                                 "momentum-conserving, repulsive) or corrected_difference (eqs. [7, 13], exact for "
+                                 "linear P, also in truncated support)", choices=("symmetric", "corrected_difference"))
+    wall_pressure: str = opt("solve", "wall pressure in the fluid's gradient: solve (the PPE's own wall unknowns) or "
+                             "adami_strict (re-extrapolated from the fluid with the hydrostatic term alone, Adami et al. "
+                             "2012, clamped at 0: hydrostatic walls exactly, also next to the water line, where the "
+                             "solved value of a wall column away from the water is ~0.6 rho g dx too high and drives a "
+                             "circulation; with pressure_gradient: corrected_difference it holds the still tank, "
+                             "docs/fluid.md)", choices=("solve", "adami_strict"))
     density_invariance: float = opt(0.0, "relaxed density-invariance term gamma (Asai et al. 2012) added to the PPE source of "
                                     "interior particles: gamma rho (sigma - sigma0) / (sigma0 dt^2), sigma = sum V W; 0 = off "
                                     "(METHOD.md's pure velocity-divergence PPE)", "", nonnegative)
     contact_distance: float = opt(0.75, "no-penetration guard: a fluid particle closer than this (in dx) to a boundary "
                                   "particle loses the velocity component towards it (0: off)", "dx", nonnegative)
-    dry_boundary: str = opt("dirichlet", "a wall / solid particle whose fluid neighbours are mostly free surface (dry: at "
-                            "or above the water line, or touched only by spray): dirichlet = P = 0, out of the unknowns; "
-                            "unknown = kept in the solve (its row then sees only its few fluid neighbours, and its "
-                            "pressure b/diag spikes: a spray particle next to it was shot off at 10-30 m/s in the dam break)",
-                            choices=("dirichlet", "unknown"))
     wet_fill: float = opt(2.5, "a wall / solid particle whose fluid kernel sum sum_b W reaches this multiple of a "
                           "submerged wall particle's (the lattice's half space) is wet whatever its fluid neighbours' classes: "
                           "water packed into a corner is not a contact line (0 = off). The baffle's upstream foot can trap "
@@ -134,23 +114,15 @@ class SolidSolverConfig:
                         check=lambda v: None if (v in ("auto", "paper") or str(v).isdigit() and int(v) >= 1)
                         else "must be auto, paper or a positive integer")
     artificial_viscosity: ArtificialViscosity = opt(None, "Monaghan artificial viscosity")
-    kernel_correction: bool = opt(True, "reference-configuration gradient correction matrix L0")
     gradient_order: int = opt(2, "completeness of the corrected reference gradient: 1 = L0 grad0 W (exact for linear "
                               "fields, METHOD.md 4); 2 = also exact for quadratic fields (moving least squares with "
                               "the same weights; equal to 1 in a full support, fixes the bending strain at free "
-                              "surfaces). Needs kernel_correction", "",
+                              "surfaces)", "",
                               lambda v: None if v in (1, 2) else "must be 1 or 2")
 
 
 @dataclass(frozen=True)
 class CouplingConfig:
-    pressure_load: str = opt("eq47", "fluid load on the solid: eq47 (symmetric pressure gradient of eq. [47])",
-                             choices=("eq47",))
-    load_neighbours: str = opt("fluid", "neighbours in the eq. [47] load sum: fluid (fluid-solid pairs only: the pressure acts "
-                               "on the wetted surface, each pair's force equal and opposite) or fluid_and_solid (METHOD.md's "
-                               "literal fluid U solid: adds solid-solid pair terms that cancel per body but load the wet "
-                               "layer against the dry interior, which makes the surface particles ring)",
-                               choices=("fluid", "fluid_and_solid"))
     ppe_solid: str = opt("prescribed", "how the pressure solve sees a solid particle: prescribed (METHOD.md 5, the default: a moving "
                          "wall at its step-start velocity; the water's added mass answers the solid one step late, which "
                          "is why the load is relaxed, `relaxation`) or mobile (each wetted solid particle also moves with "
