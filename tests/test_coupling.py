@@ -63,7 +63,7 @@ def test_a_stiff_plate_in_a_tank_carries_the_hydrostatic_pressure_on_its_face(so
     worst = 0.0
     for _ in range(15):
         sim.step()
-        f_fs, f_sf = sim.fluid.coupling.exchange()
+        f_fs, f_sf = sim.coupling.exchange()
         scale = np.abs(f_fs).max()
         assert scale > 0
         worst = max(worst, np.abs(f_fs + f_sf).max() / scale)
@@ -134,11 +134,11 @@ def test_a_light_plate_under_an_unrelaxed_load_blows_up_with_a_prescribed_solid_
     late = pr["t"] >= 0.04
     assert pr["load_fx"][late].mean() == pytest.approx(0.5 * 1000 * 9.81 * 0.08 ** 2, rel=0.1)
     fs = sim.fluid
-    unknown = np.isin(fs.cls.to_numpy()[:fs.n], [0, 1, 3])
-    assert (fs.kind.to_numpy()[:fs.n][unknown] == int(Kind.SOLID)).sum() > 20  # the wetted face is in the solve
+    unknown = np.isin(fs.surface.cls.to_numpy()[:fs.n], [0, 1, 3])
+    assert (fs.ps.kind.to_numpy()[:fs.n][unknown] == int(Kind.SOLID)).sum() > 20  # the wetted face is in the solve
     rng = np.random.default_rng(3)
     a, b = rng.normal(size=(2, fs.n)) * unknown
     Aa, Ab = fs.apply_operator(a), fs.apply_operator(b)
     assert abs(b @ Aa - a @ Ab) < 1e-10 * abs(b @ Aa)
     assert a @ Aa > 0 and b @ Ab > 0
-    assert np.abs(fs.gs.to_numpy()).max() > 0  # the mobility pass saw the face
+    assert np.abs(sim.coupling.mobile.gs.to_numpy()).max() > 0  # the mobility pass saw the face

@@ -46,15 +46,14 @@ def _set_poisson_problem(fs, dirichlet, rhs, p_dirichlet):
     """Classes: Dirichlet where `dirichlet` (values p_dirichlet), interior elsewhere; b = rhs (+ Dirichlet)."""
     from taichi_fsi.fluid import Kind, PClass
     cls = np.where(dirichlet, int(PClass.SURFACE), int(PClass.INTERIOR)).astype(np.int32)
-    cls[fs.kind.to_numpy()[:fs.n] != int(Kind.FLUID)] = int(PClass.IDLE)  # walls out of the problem
-    fs.cls.from_numpy(_pad(cls, fs.cls.shape[0]))
-    fs.p.from_numpy(_pad(np.where(dirichlet, p_dirichlet, 0.0), fs.p.shape[0]))
+    cls[fs.ps.kind.to_numpy()[:fs.n] != int(Kind.FLUID)] = int(PClass.IDLE)  # walls out of the problem
+    fs.surface.cls.from_numpy(_pad(cls, fs.surface.cls.shape[0]))
+    fs.ps.p.from_numpy(_pad(np.where(dirichlet, p_dirichlet, 0.0), fs.ps.p.shape[0]))
     # b from the kernel (Dirichlet values included), then replace the divergence part by rhs
-    fs.us.fill(0.0)
-    fs._divergence(1.0)
-    b = fs.b.to_numpy()[:fs.n]
-    fs.b.from_numpy(_pad(np.where(dirichlet, 0.0, b + rhs), fs.b.shape[0]))
-    fs.red[3] = float(np.sum(fs.b.to_numpy() ** 2))
+    fs.visc.us.fill(0.0)
+    fs.ppe.assemble(1.0)
+    b = fs.ppe.b.to_numpy()[:fs.n]
+    fs.ppe.b.from_numpy(_pad(np.where(dirichlet, 0.0, b + rhs), fs.ppe.b.shape[0]))
 
 
 def _pad(a, n):
@@ -66,18 +65,18 @@ def _pad(a, n):
 def _manufactured_error(n):
     """-lap phi = f on the unit square, phi = sin(pi x) sin(pi y) (+ x y), Dirichlet on 3 outer layers."""
     fs = _tank(n)
-    fs.x.from_numpy(fs.x.to_numpy())  # positions are the lattice (nothing has moved)
-    fs._rebuild()
-    x = fs.xs.to_numpy()[:fs.n]
+    fs.ps.x.from_numpy(fs.ps.x.to_numpy())  # positions are the lattice (nothing has moved)
+    fs.ps.rebuild()
+    x = fs.ps.xs.to_numpy()[:fs.n]
     phi = np.sin(np.pi * x[:, 0]) * np.sin(np.pi * x[:, 1]) + x[:, 0] * x[:, 1]
     f = 2 * np.pi ** 2 * np.sin(np.pi * x[:, 0]) * np.sin(np.pi * x[:, 1])
     edge = np.minimum.reduce([x[:, 0], x[:, 1], 1 - x[:, 0], 1 - x[:, 1]])
     dirichlet = edge < 3.0 / n  # 3 outer layers (walls lie outside: edge < 0, made IDLE)
     _set_poisson_problem(fs, dirichlet, fs.rho * f, fs.rho * phi)  # A is rho * (-lap)
-    fs.p.from_numpy(_pad(np.where(dirichlet, fs.rho * phi, 0.0), fs.p.shape[0]))
-    it, rel, ok = fs.solve_pressure()
+    fs.ps.p.from_numpy(_pad(np.where(dirichlet, fs.rho * phi, 0.0), fs.ps.p.shape[0]))
+    it, rel, ok = fs.pcg.solve()
     assert ok, (it, rel)
-    p = fs.p.to_numpy()[:fs.n] / fs.rho
+    p = fs.ps.p.to_numpy()[:fs.n] / fs.rho
     inner = ~dirichlet
     return np.max(np.abs(p[inner] - phi[inner])) / np.max(np.abs(phi))
 
@@ -97,22 +96,20 @@ def test_the_pcg_dot_products_are_summed_in_a_fixed_order():
     found this test's earlier left-to-right check passing by luck.) A parallel atomic sum adds in the
     order the threads happen to run, and two runs of the elastic gate drifted apart from the last bit at
     ~0.05 s to millimetres by 0.1 s."""
-    from taichi_fsi.fluid import RED_CHUNK
+    from taichi_fsi.fluid.pcg import RED_CHUNK
     fs = _tank(32)
     n = fs.n
     rng = np.random.default_rng(4)
-    fs._geometry(1e-3)
-    fs._classify_boundary()
-    fs._divergence(1e-3)
-    fs.b.from_numpy(_pad(rng.normal(size=n) * 1e3 * (fs.b.to_numpy()[:n] != 0), fs.b.shape[0]))
-    fs.p.from_numpy(_pad(rng.normal(size=n), fs.p.shape[0]))
-    fs._copy(fs.p, fs.z)
-    fs._apply(0.0)
-    fs._residual0()
-    r, z = fs.r.to_numpy()[:n], fs.z.to_numpy()[:n]
-    rr, rz = float(fs.red[2]), float(fs.red[1])
-    part = fs.part.to_numpy()[:fs.n_chunks]
-    assert fs.n_chunks == -(-n // RED_CHUNK)
+    fs.surface.geometry(1e-3)
+    fs.surface.classify_boundary()
+    fs.ppe.assemble(1e-3)
+    fs.ppe.b.from_numpy(_pad(rng.normal(size=n) * 1e3 * (fs.ppe.b.to_numpy()[:n] != 0), fs.ppe.b.shape[0]))
+    fs.ps.p.from_numpy(_pad(rng.normal(size=n), fs.ps.p.shape[0]))
+    fs.pcg.start()
+    r, z = fs.pcg.r.to_numpy()[:n], fs.pcg.z.to_numpy()[:n]
+    rr, rz = float(fs.pcg.red[2]), float(fs.pcg.red[1])
+    part = fs.pcg.part.to_numpy()[:fs.pcg.n_chunks]
+    assert fs.pcg.n_chunks == -(-n // RED_CHUNK)
 
     def serial(v):
         total = 0.0
@@ -121,14 +118,14 @@ def test_the_pcg_dot_products_are_summed_in_a_fixed_order():
         return total
 
     assert rr == serial(part[:, 0]) and rz == serial(part[:, 1])  # the chunks in order, exactly
-    for c in range(fs.n_chunks):  # each chunk holds its own particles' terms
+    for c in range(fs.pcg.n_chunks):  # each chunk holds its own particles' terms
         sl = slice(c * RED_CHUNK, (c + 1) * RED_CHUNK)
         assert abs(part[c, 0] - np.sum((r * r)[sl])) <= 1e-13 * max(np.sum((r * r)[sl]), 1e-300)
         assert abs(part[c, 1] - np.sum((r * z)[sl])) <= 1e-13 * max(abs(np.sum((r * z)[sl])), 1e-300)
     assert abs(rr - float(np.sum(r * r))) < 1e-12 * rr
     for _ in range(3):  # the same bits every time
-        fs._reduce_into(2, 1)
-        assert float(fs.red[2]) == rr and float(fs.red[1]) == rz
+        fs.pcg._reduce_into(2, 1)
+        assert float(fs.pcg.red[2]) == rr and float(fs.pcg.red[1]) == rz
 
 
 def _jittered(fs, seed, amount, classify=False):
@@ -136,23 +133,23 @@ def _jittered(fs, seed, amount, classify=False):
     them and build this state's PPE (rows, classes, pair list). Returns the generator for more draws."""
     from taichi_fsi.fluid import Kind
     rng = np.random.default_rng(seed)
-    x = fs.x.to_numpy()
-    fluid = fs.kind.to_numpy() == int(Kind.FLUID)
-    x[fluid] += rng.uniform(-amount, amount, size=(fluid.sum(), 2)) * fs.dx
-    fs.x.from_numpy(x)
-    fs.xs.from_numpy(x)
-    fs._rebuild()
-    fs._geometry(1e-3)
+    x = fs.ps.x.to_numpy()
+    fluid = fs.ps.kind.to_numpy() == int(Kind.FLUID)
+    x[fluid] += rng.uniform(-amount, amount, size=(fluid.sum(), 2)) * fs.ps.dx
+    fs.ps.x.from_numpy(x)
+    fs.ps.xs.from_numpy(x)
+    fs.ps.rebuild()
+    fs.surface.geometry(1e-3)
     if classify:
-        fs._classify_boundary()
-    fs._divergence(1e-3)
+        fs.surface.classify_boundary()
+    fs.ppe.assemble(1e-3)
     return rng
 
 
 def test_matrix_free_operator_is_symmetric_and_positive():
     fs = _tank(16)
     rng = _jittered(fs, 1, 0.15)  # off the lattice, so the lattice symmetry does not hide an asymmetry
-    unknown = np.isin(fs.cls.to_numpy()[:fs.n], [0, 1, 3])
+    unknown = np.isin(fs.surface.cls.to_numpy()[:fs.n], [0, 1, 3])
     assert unknown.sum() > 0.5 * fs.n_fluid
     a = rng.normal(size=fs.n) * unknown
     b = rng.normal(size=fs.n) * unknown
@@ -171,22 +168,22 @@ def test_the_ppe_pair_list_holds_each_rows_neighbours_and_its_grid_fallback_give
     fs = _tank(16)
     rng = _jittered(fs, 7, 0.2)
     n = fs.n
-    cls = fs.cls.to_numpy()[:n]
+    cls = fs.surface.cls.to_numpy()[:n]
     unknown = np.isin(cls, [PClass.INTERIOR, PClass.BLEND, PClass.BOUNDARY])
-    count = fs.pairs.count.to_numpy()[:n]
-    index = fs.pairs.index.to_numpy()[:n]
-    pairs = brute_force_pairs(fs.xs.to_numpy()[:n], 2.0 * fs.h)
+    count = fs.ppe.pairs.count.to_numpy()[:n]
+    index = fs.ppe.pairs.index.to_numpy()[:n]
+    pairs = brute_force_pairs(fs.ps.xs.to_numpy()[:n], 2.0 * fs.ps.h)
     for i in np.flatnonzero(unknown):
         want = sorted(j for (a, j) in pairs if a == i and cls[j] != PClass.IDLE)
-        assert count[i] <= fs.pairs.per_row
+        assert count[i] <= fs.ppe.pairs.per_row
         assert sorted(index[i, :count[i]].tolist()) == want
-    assert fs.pairs.overflowed(n) == 0
+    assert fs.ppe.pairs.overflowed(n) == 0
     v = rng.normal(size=n) * unknown
     listed = fs.apply_operator(v)
     over = count.copy()
-    over[unknown] = fs.pairs.per_row + 1  # every unknown row "overflowed": the grid visits it
-    fs.pairs.count.from_numpy(np.concatenate([over, fs.pairs.count.to_numpy()[n:]]).astype(np.int32))
-    assert fs.pairs.overflowed(n) == int(unknown.sum())
+    over[unknown] = fs.ppe.pairs.per_row + 1  # every unknown row "overflowed": the grid visits it
+    fs.ppe.pairs.count.from_numpy(np.concatenate([over, fs.ppe.pairs.count.to_numpy()[n:]]).astype(np.int32))
+    assert fs.ppe.pairs.overflowed(n) == int(unknown.sum())
     through_grid = fs.apply_operator(v)
     assert np.array_equal(listed, through_grid)
     assert np.abs(listed).max() > 0
@@ -206,12 +203,12 @@ def test_the_two_level_preconditioner_is_jacobi_plus_the_exact_galerkin_coarse_s
     fs = _solver(cfg)
     rng = _jittered(fs, 3, 0.15, classify=True)
     n = fs.n
-    cls = fs.cls.to_numpy()[:n]
+    cls = fs.surface.cls.to_numpy()[:n]
     unknown = np.isin(cls, [PClass.INTERIOR, PClass.BLEND, PClass.BOUNDARY])
     idx = np.flatnonzero(unknown)
     A = np.stack([fs.apply_operator(np.eye(n)[i])[idx] for i in idx], axis=1)
-    xs = fs.xs.to_numpy()[:n][idx]
-    g = fs.grid
+    xs = fs.ps.xs.to_numpy()[:n][idx]
+    g = fs.ps.grid
     cx = np.minimum(np.floor((xs[:, 0] - g.lo[0]) / g.cell_size).astype(int), g.nx - 1)
     cy = np.minimum(np.floor((xs[:, 1] - g.lo[1]) / g.cell_size).astype(int), g.ny - 1)
     cells, of = np.unique(cx * g.ny + cy, return_inverse=True)
@@ -221,35 +218,33 @@ def test_the_two_level_preconditioner_is_jacobi_plus_the_exact_galerkin_coarse_s
     b = np.zeros(n)
     b[idx] = rng.normal(size=len(idx))
     want = b[idx] / np.diag(A) + P @ np.linalg.solve(P.T @ A @ P, P.T @ b[idx])
-    assert fs.coarse.prepare()
-    fs.b.from_numpy(_pad(b, fs.b.shape[0]))
-    fs.p.fill(0.0)
-    fs._copy(fs.p, fs.z)
-    fs._apply(0.0)
-    fs._residual0()  # r = b, z = M^-1 r
-    z = fs.z.to_numpy()[:n]
+    assert fs.pcg.M.prepare()
+    fs.ppe.b.from_numpy(_pad(b, fs.ppe.b.shape[0]))
+    fs.ps.p.fill(0.0)
+    fs.pcg.start()  # r = b, z = M^-1 r
+    z = fs.pcg.z.to_numpy()[:n]
     assert np.abs(z[idx] - want).max() < 1e-9 * np.abs(want).max()
-    assert int(fs.coarse.info[0]) == len(cells)
+    assert int(fs.pcg.M.info[0]) == len(cells)
     # a Poisson problem held at the top only (the slow, tank-wide mode Jacobi needs many iterations
     # for): the same solution as Jacobi's in fewer iterations
     jac = _tank(16)
     for solver in (jac, fs):  # back onto the lattice (earlier tests jitter the shared solver too)
         lat = np.concatenate([fluid_layout(solver.cfg).x, wall_layout(solver.cfg).x])
-        solver.x.from_numpy(_pad(lat[solver.oid.to_numpy()[:solver.n]], solver.x.shape[0]))
+        solver.ps.x.from_numpy(_pad(lat[solver.ps.oid.to_numpy()[:solver.n]], solver.ps.x.shape[0]))
     sol = {}
     for name, solver in (("jacobi", jac), ("two_level", fs)):
-        solver.xs.from_numpy(solver.x.to_numpy())
-        solver._rebuild()
-        xx = solver.xs.to_numpy()[:solver.n]
+        solver.ps.xs.from_numpy(solver.ps.x.to_numpy())
+        solver.ps.rebuild()
+        xx = solver.ps.xs.to_numpy()[:solver.n]
         phi = np.sin(np.pi * xx[:, 0]) * np.sin(np.pi * xx[:, 1]) + xx[:, 0] * xx[:, 1]
         f = 2 * np.pi ** 2 * np.sin(np.pi * xx[:, 0]) * np.sin(np.pi * xx[:, 1])
         dirichlet = xx[:, 1] > 1.0 - 3.0 / 16  # held at the top only, as a tank's free surface
         _set_poisson_problem(solver, dirichlet, solver.rho * f, solver.rho * phi)
-        solver.p.from_numpy(_pad(np.where(dirichlet, solver.rho * phi, 0.0), solver.p.shape[0]))
-        it, rel, ok = solver.solve_pressure()
+        solver.ps.p.from_numpy(_pad(np.where(dirichlet, solver.rho * phi, 0.0), solver.ps.p.shape[0]))
+        it, rel, ok = solver.pcg.solve()
         assert ok, (name, it, rel)
         order = np.lexsort((xx[:, 1], xx[:, 0]))
-        sol[name] = (it, (solver.p.to_numpy()[:solver.n] / solver.rho)[order])
+        sol[name] = (it, (solver.ps.p.to_numpy()[:solver.n] / solver.rho)[order])
     assert np.abs(sol["two_level"][1] - sol["jacobi"][1]).max() < 1e-7
     # 31 against 55 here (16 x 16, to 1e-10); the gap grows with the problem (dam break: 12 against 71)
     assert sol["two_level"][0] < 0.65 * sol["jacobi"][0], (sol["two_level"][0], sol["jacobi"][0])
@@ -260,7 +255,7 @@ def test_projection_drives_divergence_of_random_field_down():
     fs = _tank(32)
     from taichi_fsi.fluid import Kind
     rng = np.random.default_rng(2)
-    x = fs.x.to_numpy()[:fs.n]
+    x = fs.ps.x.to_numpy()[:fs.n]
     v = np.zeros((fs.n, 2))
     for _ in range(6):
         k = rng.integers(1, 3, size=2)
@@ -268,28 +263,28 @@ def test_projection_drives_divergence_of_random_field_down():
         amp = rng.normal(size=2) * 0.01
         v[:, 0] += amp[0] * np.sin(np.pi * k[0] * x[:, 0] + ph[0]) * np.cos(np.pi * k[1] * x[:, 1])
         v[:, 1] += amp[1] * np.cos(np.pi * k[1] * x[:, 0]) * np.sin(np.pi * k[0] * x[:, 1] + ph[1])
-    fluid = fs.kind.to_numpy()[:fs.n] == int(Kind.FLUID)
+    fluid = fs.ps.kind.to_numpy()[:fs.n] == int(Kind.FLUID)
     v[~fluid] = 0.0
-    fs.v.from_numpy(_pad(v, fs.v.shape[0]))
+    fs.ps.v.from_numpy(_pad(v, fs.ps.v.shape[0]))
 
     inner = fluid & np.all((x > 0.25) & (x < 0.75), axis=1)  # away from walls and surface
 
     def div_rms():
-        fs._geometry(0.0)  # u* = u (no gravity, no viscosity, dt = 0)
-        fs._classify_boundary()
-        fs._divergence(1.0)  # b = -rho div u
-        return np.sqrt(np.mean(fs.b.to_numpy()[:fs.n][inner] ** 2)) / fs.rho
+        fs.surface.geometry(0.0)  # u* = u (no gravity, no viscosity, dt = 0)
+        fs.surface.classify_boundary()
+        fs.ppe.assemble(1.0)  # b = -rho div u
+        return np.sqrt(np.mean(fs.ppe.b.to_numpy()[:fs.n][inner] ** 2)) / fs.rho
 
     d0 = div_rms()
-    fs._geometry(1e-6)
-    fs._classify_boundary()
-    fs._divergence(1e-6)
-    fs.solve_pressure()
-    fs._finish_pressure()
+    fs.surface.geometry(1e-6)
+    fs.surface.classify_boundary()
+    fs.ppe.assemble(1e-6)
+    fs.pcg.solve()
+    fs.finish_pressure()
     # u^{n+1} at r* (no advection): apply the correction without moving
-    x_before = fs.x.to_numpy()
-    fs._correct_advect(1e-6)
-    fs.x.from_numpy(x_before)
+    x_before = fs.ps.x.to_numpy()
+    fs.correction.apply(1e-6)
+    fs.ps.x.from_numpy(x_before)
     d1 = div_rms()
     # an approximate projection (Morris Laplacian, not div of the discrete gradient): ~70x at dx = 1/32
     assert d1 < d0 / 30.0, (d0, d1)
@@ -349,8 +344,8 @@ def test_water_pressed_into_a_dry_corner_stays_inside_the_walls(shift):
     while sim.t < 0.3 - 1e-9:
         sim.step()
         f = sim.fluid
-        x = f.x.to_numpy()[:f.n]
-        xf = x[f.kind.to_numpy()[:f.n] == Kind.FLUID]
+        x = f.ps.x.to_numpy()[:f.n]
+        xf = x[f.ps.kind.to_numpy()[:f.n] == Kind.FLUID]
         assert xf[:, 0].max() < 0.3 + 0.25 * dx and xf[:, 1].min() > -0.25 * dx, \
             (sim.t, xf[:, 0].max(), xf[:, 1].min())
 
@@ -368,7 +363,7 @@ def test_clipping_negative_pressure_leaves_tension_free_still_water_unchanged(sc
         assert sim.status == "ok", sim.message
         runs[mode] = np.asarray(sim.probes()["p_bottom"])
         if mode == "clip":
-            assert sim.fluid.p.to_numpy()[:sim.fluid.n].min() >= 0.0
+            assert sim.fluid.ps.p.to_numpy()[:sim.fluid.n].min() >= 0.0
     assert len(runs["keep"]) == len(runs["clip"]) > 5
     assert np.allclose(runs["clip"], runs["keep"], rtol=1e-6, atol=1e-6 * 1000 * 9.81 * 0.3)
 
@@ -382,7 +377,7 @@ def test_a_wall_extrapolated_pressure_probe_is_exact_for_hydrostatic_water(scene
     sim = Simulation.from_scene(scene_path("hydrostatic"), render=False, overrides={"resolution.dx": 0.02})
     pts = np.array([[0.25, 0.0], [0.0, 0.0], [0.5, 0.15], [0.2, 0.1]])
     exact = 1000.0 * 9.81 * (0.3 - pts[:, 1])
-    p = sim.fluid.pressure_at(pts, ["wall_extrapolated"] * len(pts))
+    p = sim.fluid.query.pressure_at(pts, ["wall_extrapolated"] * len(pts))
     np.testing.assert_allclose(p, exact, rtol=1e-9)
 
 
@@ -398,9 +393,9 @@ def _pressure_under_a_sinking_surface_particle(blend):
         "fluid_solver": {"pcg": {"tol": 1e-12, "max_iter": 5000, "preconditioner": "jacobi"},
                          "free_surface": {"blend": blend}}})
     fs = _solver(cfg)
-    oid0 = fs.oid.to_numpy()
-    x_by_id = np.empty_like(fs.x.to_numpy())
-    x_by_id[oid0] = fs.x.to_numpy()
+    oid0 = fs.ps.oid.to_numpy()
+    x_by_id = np.empty_like(fs.ps.x.to_numpy())
+    x_by_id[oid0] = fs.ps.x.to_numpy()
     fluid_ids = np.arange(fs.n_fluid)
     xf = x_by_id[fluid_ids]
     top = fluid_ids[np.argmin(np.abs(xf[:, 0] - (7.5 / n)) + np.abs(xf[:, 1] - (15.5 / n)))]
@@ -409,21 +404,21 @@ def _pressure_under_a_sinking_surface_particle(blend):
     for d in np.arange(0.10, 0.27, 0.02):
         x = x_by_id.copy()
         x[top, 1] -= d / n
-        cur = x[fs.oid.to_numpy()]
-        fs.x.from_numpy(cur)
-        fs.xs.from_numpy(cur)
-        fs.v.fill(0.0)
-        fs.p.fill(0.0)
-        fs._rebuild()
-        fs._geometry(1e-3)
-        fs._classify_boundary()
-        fs._divergence(1e-3)
-        it, rel, ok = fs.solve_pressure()
+        cur = x[fs.ps.oid.to_numpy()]
+        fs.ps.x.from_numpy(cur)
+        fs.ps.xs.from_numpy(cur)
+        fs.ps.v.fill(0.0)
+        fs.ps.p.fill(0.0)
+        fs.ps.rebuild()
+        fs.surface.geometry(1e-3)
+        fs.surface.classify_boundary()
+        fs.ppe.assemble(1e-3)
+        it, rel, ok = fs.pcg.solve()
         assert ok, (it, rel)
-        fs._finish_pressure()
+        fs.finish_pressure()
         slot = np.empty(fs.n, np.int64)
-        slot[fs.oid.to_numpy()[:fs.n]] = np.arange(fs.n)
-        out.append((fs.div_r.to_numpy()[slot[top]], fs.p.to_numpy()[slot[below]]))
+        slot[fs.ps.oid.to_numpy()[:fs.n]] = np.arange(fs.n)
+        out.append((fs.surface.div_r.to_numpy()[slot[top]], fs.ps.p.to_numpy()[slot[below]]))
     return np.array(out)
 
 
@@ -453,19 +448,19 @@ def test_a_water_level_gauge_reads_the_column_under_it_not_the_spray_above_it():
     (a drop above a gap) lowers the reading by exactly dx: the drop is not water at the gauge."""
     fs = _tank(16)
     dx = fs.cfg.dx
-    oid = fs.oid.to_numpy()[:fs.n]
-    x = fs.x.to_numpy()
+    oid = fs.ps.oid.to_numpy()[:fs.n]
+    x = fs.ps.x.to_numpy()
     lattice = fluid_layout(fs.cfg).x
     fluid = np.flatnonzero(oid < fs.n_fluid)
     x[fluid] = lattice[oid[fluid]]
-    fs.x.from_numpy(x)
+    fs.ps.x.from_numpy(x)
     gauges = [[0.5, 0.0], [0.5, 0.25], [1.1, 0.0]]
-    assert np.allclose(fs.water_level(gauges), [1.0, 0.75, 0.0], atol=1e-12)
+    assert np.allclose(fs.query.water_level(gauges), [1.0, 0.75, 0.0], atol=1e-12)
     top = fluid[(np.abs(x[fluid, 0] - 0.5) < dx) & (x[fluid, 1] > 1.0 - dx)]
     assert len(top) == 2
     x[top, 1] += 3 * dx
-    fs.x.from_numpy(x)
-    assert np.allclose(fs.water_level(gauges), [1.0 - dx, 0.75 - dx, 0.0], atol=1e-12)
+    fs.ps.x.from_numpy(x)
+    assert np.allclose(fs.query.water_level(gauges), [1.0 - dx, 0.75 - dx, 0.0], atol=1e-12)
 
 
 @pytest.mark.parametrize("fill", [2.5, 0.0])
@@ -480,18 +475,18 @@ def test_water_packed_into_a_corner_wets_its_walls_even_where_it_reads_as_free_s
         "fluids": {"w": {"shape": {"box": {"min": [0, 0], "max": [0.4, 0.4]}}}},
         "fluid_solver": {"wet_fill": fill}})
     f = _solver(cfg)
-    x = f.x.to_numpy()[:f.n]
-    fl = f.kind.to_numpy()[:f.n] == Kind.FLUID
+    x = f.ps.x.to_numpy()[:f.n]
+    fl = f.ps.kind.to_numpy()[:f.n] == Kind.FLUID
     x[fl] *= 0.5  # packed towards the corner at (0, 0): 4 times the density
-    f.x.from_numpy(_pad_rows(x, f.x.shape[0]))
-    f.xs.from_numpy(_pad_rows(x, f.x.shape[0]))
-    f._rebuild()
-    kind = f.kind.to_numpy()
-    cls = f.cls.to_numpy()
+    f.ps.x.from_numpy(_pad_rows(x, f.ps.x.shape[0]))
+    f.ps.xs.from_numpy(_pad_rows(x, f.ps.x.shape[0]))
+    f.ps.rebuild()
+    kind = f.ps.kind.to_numpy()
+    cls = f.surface.cls.to_numpy()
     cls[kind == Kind.FLUID] = PClass.SURFACE
-    f.cls.from_numpy(cls)
-    f._classify_boundary()
-    xw, wet = f.xs.to_numpy(), f.wet.to_numpy()
+    f.surface.cls.from_numpy(cls)
+    f.surface.classify_boundary()
+    xw, wet = f.ps.xs.to_numpy(), f.ps.wet.to_numpy()
     floor = (kind == Kind.WALL) & (np.abs(xw[:, 1] + 0.025) < 1e-9) & (xw[:, 0] > 0.0) & (xw[:, 0] < 0.1)
     assert floor.sum() == 2
     assert np.all(wet[floor] == (1 if fill > 0 else 0))

@@ -5,7 +5,7 @@ import pytest
 from taichi_fsi.config import build_scene
 from taichi_fsi.fluid import FluidSolver
 from taichi_fsi.geometry import fluid_layout, wall_layout
-from taichi_fsi.shifting import ShiftClass
+from taichi_fsi.fluid.shifting import ShiftClass
 
 DX = 0.01
 
@@ -28,13 +28,13 @@ def _block(nx=20, ny=10, scheme="paper", perturb=None):
     key = (nx, ny, scheme)
     if key in _SOLVERS:
         f = _SOLVERS[key]
-        f._init_state(fl, wall_layout(cfg))
+        f.restart(fl, wall_layout(cfg))
     else:
         f = _SOLVERS[key] = FluidSolver(cfg, fl, wall_layout(cfg))
     f.shift.classify()
-    inv = f._ordered()
+    inv = f.ps.ordered()
     get = lambda fld: fld.to_numpy()[:f.n][inv]
-    return f, {"x": get(f.x), "cls": get(f.shift.cls), "n": get(f.shift.normal), "dr": get(f.shift.dr)}
+    return f, {"x": get(f.ps.x), "cls": get(f.shift.cls), "n": get(f.shift.normal), "dr": get(f.shift.dr)}
 
 
 def _grid(x):
@@ -95,7 +95,7 @@ def test_a_randomly_perturbed_lattice_moves_towards_uniform():
     spreads = []
     for _ in range(20):
         f.shift.apply()
-        spreads.append(_spread(f.x.to_numpy()[:f.n]))
+        spreads.append(_spread(f.ps.x.to_numpy()[:f.n]))
     assert spreads[-1] < 0.6 * before, (before, spreads)
     assert np.all(np.diff(spreads) < 1e-12)  # monotonically more uniform
 
@@ -152,12 +152,12 @@ def test_noise_about_the_moving_average_ignores_a_slow_drift_and_measures_white_
 
 def test_a_lattice_block_has_a_sharp_surface_and_a_ragged_one_does_not():
     f, d = _block()
-    div_r = f.shift.div_r.to_numpy()[:f.n][f._ordered()]  # the same div r as the fluid's eq. [21]
+    div_r = f.shift.div_r.to_numpy()[:f.n][f.ps.ordered()]  # the same div r as the fluid's eq. [21]
     sharp = sm.surface_sharpness(div_r, 1.4, 0.2)
     assert sharp["n_free_surface"] == 2 * (20 + 10) - 4 and sharp["surface_band_ratio"] == 0
     rng = np.random.default_rng(3)
     f, d = _block(perturb=lambda x: x + 0.3 * DX * rng.uniform(-1, 1, x.shape))
-    div_r = f.shift.div_r.to_numpy()[:f.n][f._ordered()]
+    div_r = f.shift.div_r.to_numpy()[:f.n][f.ps.ordered()]
     assert sm.surface_sharpness(div_r, 1.4, 0.2)["surface_band_ratio"] > 0
 
 
@@ -166,9 +166,9 @@ def test_the_surface_layer_of_a_lattice_block_is_one_row_thick_and_its_length_it
     particles) along a perimeter of ~2 (20 + 10) dx: one row. Two rows flagged: two. On a floor,
     the floor side is no free surface."""
     f, d = _block()
-    x = f.x.to_numpy()[:f.n][f._ordered()]
-    div_r = f.shift.div_r.to_numpy()[:f.n][f._ordered()]
-    h = f.h
+    x = f.ps.x.to_numpy()[:f.n][f.ps.ordered()]
+    div_r = f.shift.div_r.to_numpy()[:f.n][f.ps.ordered()]
+    h = f.ps.h
     length = sm.free_surface_length(x, np.zeros((0, 2)), DX, h)
     assert abs(length / (2 * (20 + 10) * DX) - 1.0) < 0.1, length / DX
     one = sm.surface_thickness_rows(x, np.zeros((0, 2)), div_r, 1.4, 0.2, DX, h)
@@ -202,15 +202,15 @@ def test_shifter_classes_agree_with_the_fluid_solve_at_the_contact_lines_of_a_ta
            "shifting": {"scheme": "paper", "dry_walls": dry_walls}}
     cfg = build_scene(raw)
     f = FluidSolver(cfg, fluid_layout(cfg), wall_layout(cfg))
-    f._geometry(0.0)  # the fluid's div r and classes on the wet / dry verdict the Shifter reads
+    f.surface.geometry(0.0)  # the fluid's div r and classes on the wet / dry verdict the Shifter reads
     f.shift.classify()
-    inv = f._ordered()
-    fluid = f.kind.to_numpy()[:f.n][inv] == 0
+    inv = f.ps.ordered()
+    fluid = f.ps.kind.to_numpy()[:f.n][inv] == 0
     cls = f.shift.cls.to_numpy()[:f.n][inv][fluid]
-    x = f.x.to_numpy()[:f.n][inv][fluid]
-    surf = f.cls.to_numpy()[:f.n][inv][fluid] == PClass.SURFACE
+    x = f.ps.x.to_numpy()[:f.n][inv][fluid]
+    surf = f.surface.cls.to_numpy()[:f.n][inv][fluid] == PClass.SURFACE
     np.testing.assert_allclose(f.shift.div_r.to_numpy()[:f.n][inv][fluid],
-                               f.div_r.to_numpy()[:f.n][inv][fluid], atol=1e-9)
+                               f.surface.div_r.to_numpy()[:f.n][inv][fluid], atol=1e-9)
     corner = (x[:, 1] > 0.07) & ((x[:, 0] < 0.01) | (x[:, 0] > 0.11))  # the two contact-line particles
     assert corner.sum() == 2 and np.all(surf[corner])
     assert np.all(cls[surf] == ShiftClass.FREE_SURFACE)
@@ -234,9 +234,9 @@ def test_the_wall_guard_keeps_a_shift_from_closing_the_gap_to_a_wall(guard):
     fl.x[col1, 0] -= 0.4 * DX
     f = FluidSolver(cfg, fl, wall_layout(cfg))
     f.shift.classify()
-    inv = f._ordered()
-    kind = f.kind.to_numpy()[:f.n][inv]
-    x = f.x.to_numpy()[:f.n][inv]
+    inv = f.ps.ordered()
+    kind = f.ps.kind.to_numpy()[:f.n][inv]
+    x = f.ps.x.to_numpy()[:f.n][inv]
     moved = x[kind == 0] + f.shift.dr.to_numpy()[:f.n][inv][kind == 0]
     xw = x[kind != 0]
     gap = np.min(np.linalg.norm(moved[:, None, :] - xw[None, :, :], axis=-1), axis=1)

@@ -58,14 +58,14 @@ def _plant_in_floor(sim, depth):
     """Move one fluid particle of the bottom row `depth` (in dx) below the floor's face (its first
     wall row is at -dx/2, the second at -1.5 dx)."""
     f = sim.fluid
-    x = f.x.to_numpy()
-    kind = f.kind.to_numpy()
-    oid = f.oid.to_numpy()
+    x = f.ps.x.to_numpy()
+    kind = f.ps.kind.to_numpy()
+    oid = f.ps.oid.to_numpy()
     fluid = np.flatnonzero(kind[:f.n] == 0)
     k = fluid[np.argmin(x[fluid, 1] + 1e-3 * np.abs(x[fluid, 0] - 0.25))]  # bottom row, mid tank
-    x[k, 1] = -depth * f.dx
-    f.x.from_numpy(x)
-    f.xs.from_numpy(x)
+    x[k, 1] = -depth * f.ps.dx
+    f.ps.x.from_numpy(x)
+    f.ps.xs.from_numpy(x)
     return int(oid[k])
 
 
@@ -102,12 +102,12 @@ def _kick_surface_particle(sim, vy):
     """Give the top-row fluid particle nearest mid-tank an upward velocity vy (a free-surface particle:
     P = 0, so the projection leaves the kick alone)."""
     f = sim.fluid
-    x, v = f.x.to_numpy(), f.v.to_numpy()
-    fluid = np.flatnonzero(f.kind.to_numpy()[:f.n] == 0)
+    x, v = f.ps.x.to_numpy(), f.ps.v.to_numpy()
+    fluid = np.flatnonzero(f.ps.kind.to_numpy()[:f.n] == 0)
     k = fluid[np.argmax(x[fluid, 1] - 1e-3 * np.abs(x[fluid, 0] - 0.25))]
     v[k] = [0.0, vy]
-    f.v.from_numpy(v)
-    return int(f.oid.to_numpy()[k])
+    f.ps.v.from_numpy(v)
+    return int(f.ps.oid.to_numpy()[k])
 
 
 @pytest.mark.parametrize("mode", ["warn", "stop"])

@@ -173,12 +173,12 @@ def shifting_metrics(cfg, sim):
         return {}
     parts = sim.particles()
     fl = parts["fluid"]
-    out = detached(fl["x"], sim.fluid.h)
+    out = detached(fl["x"], sim.fluid.ps.h)
     fs = cfg.fluid_solver.free_surface
     out.update(surface_sharpness(fl["div_r"], float(fs.threshold), float(fs.blend_width)))
     xb = np.concatenate([v["x"] for k, v in parts.items() if k != "fluid" and "x" in v] or [np.zeros((0, 2))])
     out.update(surface_thickness_rows(fl["x"], xb, fl["div_r"], float(fs.threshold), float(fs.blend_width),
-                                      cfg.dx, sim.fluid.h))
+                                      cfg.dx, sim.fluid.ps.h))
     if sim.fluid.shift is not None:
         out["shifter_splashed"] = sim.fluid.shift.splashed()
     return out

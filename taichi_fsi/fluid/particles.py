@@ -75,9 +75,10 @@ class ParticleSet:
         # wall index (layout id - n_fluid): a fluid particle in one of their cells is through the wall
         self.wall_inner = ti.field(ti.i32, max(self.n_wall, 1))
         self.grid = CellGrid(cfg.domain.min, cfg.domain.max, SUPPORT * self.h, n)
-        self._load_layout(cfg, fluid_layout, wall_layout)
+        self.load_layout(cfg, fluid_layout, wall_layout)
 
-    def _load_layout(self, cfg, fl, wl):
+    def load_layout(self, cfg, fl, wl):
+        """The state of a start: positions, kinds, blocks, boundary velocities, initial pressure."""
         xs_, blk_ = np.zeros((0, 2)), np.zeros(0, np.int32)
         if self.n_solid:
             xs_ = self.solid.X0.to_numpy()[:self.n_solid]

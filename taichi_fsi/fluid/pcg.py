@@ -201,8 +201,8 @@ class PCG:
         self._apply_rows(beta)
         self._reduce_into(0, -1)
 
-    def solve(self):
-        """PCG on A p = b over the unknowns, warm-started from p. Returns (iters, rel_res, ok)."""
+    def start(self):
+        """|b|^2, the preconditioner's set-up, r = b - A p0 and z = M^-1 r with their dot products."""
         self._b_terms()
         self._reduce_into(3, -1)
         self.M.prepare()
@@ -210,6 +210,10 @@ class PCG:
         self.apply(0.0)  # q = A p0 (d is irrelevant with beta = 0)
         self._residual0_rows()
         self._reduce_into(2, 1)
+
+    def solve(self):
+        """PCG on A p = b over the unknowns, warm-started from p. Returns (iters, rel_res, ok)."""
+        self.start()
         bb = float(self.red[3])
         if bb == 0.0:
             bb = 1.0

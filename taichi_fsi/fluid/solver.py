@@ -52,12 +52,21 @@ class FluidSolver:
         self.coupling = None
         self.u_floor = free_fall_speed(cfg)
         self.last_stats = {"pcg_iters": 0, "pcg_converged": True, "pcg_residual": 0.0}
-        if ps.n:
-            ps.rebuild()
+        self._settle()
+
+    def _settle(self):
+        """Cell order, wall normals, classes and div r of the start (twice: dry walls settle)."""
+        if self.ps.n:
+            self.ps.rebuild()
             self.surface.wall_normals()
-            for _ in range(2):  # classes and div r for the first snapshot (twice: dry walls settle)
+            for _ in range(2):
                 self.surface.geometry(0.0)
                 self.surface.classify_boundary()
+
+    def restart(self, fluid_layout, wall_layout):
+        """Back to a start from these layouts (the same particle counts), without recompiling."""
+        self.ps.load_layout(self.cfg, fluid_layout, wall_layout)
+        self._settle()
 
     # ---- the particle set's sizes (the stepper's and the probes' view) --------------------------
     @property
