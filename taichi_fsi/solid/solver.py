@@ -1,22 +1,10 @@
-"""Total Lagrangian SPH elastic solid (METHOD.md section 4, eqs. [34-45]).
-
-Everything is measured on the reference configuration X (t = 0):
-
-- fixed neighbour lists (CSR, built once through the package's CellGrid, within each body only)
-  and the reference kernel gradients ``g_ab = grad0 W(X_a - X_b)``;
-- the corrected gradient weights ``G_ab``, with ``grad0 f_a = sum_b (f_b - f_a) (x) G_ab``:
-  ``gradient_order: 1``: ``G_ab = V0_b L0_a g_ab``, ``L0_a = M_a^-1``,
-  ``M_a = sum_b V0_b g_ab (x) (X_b - X_a)`` (METHOD.md 4; exact for linear f);
-  ``gradient_order: 2``: the weighted least-squares fit of a quadratic Taylor polynomial with the
-  weights ``V0_b |dW/dr| / r`` of the L0 form (exact for quadratic f; identical to order 1 where
-  the support is full and symmetric; at a free surface order 1 returns the strain of the
-  neighbourhood's centroid, which softens a bending plate by ~0.5 dx of thickness per face).
+"""The TLSPH solid solver: ``SolidSolver``, the elastic bodies of a scene (METHOD.md 4, eqs. [34-45]).
 
 One solid step (central difference; two parallel passes, several steps per kernel launch):
 
 1. ``_stress``: ``F_a = I + sum_b (U_b - U_a) (x) G_ab``  (eq. [40]); the material gives the first
-   Piola-Kirchhoff stress P(F) (eqs. [35-39]); the kernel stores it, the cofactor ``J F^-T`` and a
-   copy of the current positions and velocities for step 2.
+   Piola-Kirchhoff stress P(F) (eqs. [35-39], ``materials``); the kernel stores it, the cofactor
+   ``J F^-T`` and a copy of the current positions and velocities for step 2.
 2. ``_momentum``: ``du_a/dt = (1/rho0) sum_b (P_a G_ab - P_b G_ba)``, the exact derivative of the
    discrete strain energy ``sum_a V0 W(F_a)``; with order 1 it is the METHOD.md form
    ``(1/rho0) sum_b V0_b (P_a L0_a + P_b L0_b) g_ab`` (eqs. [34, 44]). Antisymmetric in a, b:
@@ -34,194 +22,17 @@ dx = 2 mm). The ghost's force is passed back to its body particle (chain rule th
 ``U_ghost = -U_body``), so the force stays the exact derivative of the body's strain energy and
 the clamp particles themselves never move.
 
-Materials are pure ``@ti.func`` of F (``cauchy_stress``, ``pk1_stress``; ``svk_pk1_stress`` for the
-hyperelastic option ``material.model: saint_venant_kirchhoff``; ``strain_energy``).
+The fluid solver and its coupling read the fields ``n``, ``X0``, ``u``, ``v``, ``block``, ``clamped``,
+``rho0`` and write ``f_fluid``.
 """
-import math
-
 import numpy as np
 import taichi as ti
 
-from . import sph_kernel as K
-from .config import SceneConfig
-from .neighbors import CellGrid
-
-
-# ---- material: plane-strain Hooke law on the Euler-Almansi strain ----------------------------------
-@ti.func
-def green_lagrange(F):
-    """E = (F^T F - I) / 2 = (L + L^T + L^T L) / 2 with L = F - I  (eq. [39])."""
-    return 0.5 * (F.transpose() @ F - ti.Matrix.identity(float, 2))
-
-
-@ti.func
-def cauchy_stress(F, lam, mu):
-    """sigma = lam tr(e) I + 2 mu e, e = F^-T E F^-1 the Euler-Almansi strain (eqs. [37, 38])."""
-    Finv = F.inverse()
-    e = Finv.transpose() @ green_lagrange(F) @ Finv
-    return lam * e.trace() * ti.Matrix.identity(float, 2) + 2.0 * mu * e
-
-
-@ti.func
-def pk1_stress(F, lam, mu):
-    """First Piola-Kirchhoff stress P = J sigma F^-T  (eq. [35], standard convention)."""
-    return F.determinant() * cauchy_stress(F, lam, mu) @ F.inverse().transpose()
-
-
-@ti.func
-def svk_pk1_stress(F, lam, mu):
-    """Saint Venant-Kirchhoff: P = F S, S = lam tr(E) I + 2 mu E (hyperelastic, energy below)."""
-    E = green_lagrange(F)
-    return F @ (lam * E.trace() * ti.Matrix.identity(float, 2) + 2.0 * mu * E)
-
-
-@ti.func
-def svk_cauchy_stress(F, lam, mu):
-    """sigma = P F^T / J for the Saint Venant-Kirchhoff law."""
-    return svk_pk1_stress(F, lam, mu) @ F.transpose() / F.determinant()
-
-
-MODELS = ("hooke_almansi", "saint_venant_kirchhoff")  # Material.model -> index in the kernels
-
-
-@ti.func
-def material_pk1(model, F, lam, mu):
-    P = ti.Matrix.zero(float, 2, 2)
-    if model == 0:
-        P = pk1_stress(F, lam, mu)
-    else:
-        P = svk_pk1_stress(F, lam, mu)
-    return P
-
-
-@ti.func
-def material_cauchy(model, F, lam, mu):
-    s = ti.Matrix.zero(float, 2, 2)
-    if model == 0:
-        s = cauchy_stress(F, lam, mu)
-    else:
-        s = svk_cauchy_stress(F, lam, mu)
-    return s
-
-
-@ti.func
-def strain_energy(F, lam, mu):
-    """Stored energy per reference volume, lam/2 tr(E)^2 + mu E:E (Saint Venant-Kirchhoff; the
-    Hooke law above has this energy to second order in the strain)."""
-    E = green_lagrange(F)
-    return 0.5 * lam * E.trace() ** 2 + mu * (E * E).sum()
-
-
-def cantilever_mode_shape(x, kL, length):
-    """f(x) / f(L) of the clamped-free beam mode (METHOD.md section 6); x from the clamp face."""
-    k = kL / length
-
-    def f(s):
-        return ((math.cos(kL) + math.cosh(kL)) * (np.cosh(k * s) - np.cos(k * s))
-                + (math.sin(kL) - math.sinh(kL)) * (np.sinh(k * s) - np.sin(k * s)))
-    return f(np.asarray(x, float)) / f(length)
-
-
-def reference_gradients(X0, start, nb, g, vol, h, correct=True, order=2):
-    """Corrected gradient weights G (n_pairs, 2) on the reference configuration (numpy, once).
-
-    X0 (n, 2); CSR neighbours start (n+1,), nb (n_pairs,); g (n_pairs, 2) = grad0 W_ab."""
-    n = len(X0)
-    a = np.repeat(np.arange(n), np.diff(start))
-    d = X0[nb] - X0[a]  # X_b - X_a
-    if not correct:
-        return vol * g
-    r = np.linalg.norm(d, axis=1)
-    om = vol * np.where(r > 0, -(g * (-d)).sum(1) / np.maximum(r, 1e-300) ** 2, 0.0)  # V0 |W'| / r
-    if order == 1:
-        basis = d / h
-    else:
-        s = d / h
-        basis = np.stack([s[:, 0], s[:, 1], 0.5 * s[:, 0] ** 2, s[:, 0] * s[:, 1], 0.5 * s[:, 1] ** 2], 1)
-    m = basis.shape[1]
-    A = np.zeros((n, m, m))
-    np.add.at(A, a, om[:, None, None] * basis[:, :, None] * basis[:, None, :])
-    ok = np.abs(np.linalg.det(A)) > 1e-12 * np.abs(A).max(axis=(1, 2)) ** m
-    A[~ok] = np.eye(m)  # isolated particles: no correction possible (they get zero gradients)
-    Ainv = np.linalg.inv(A)
-    coef = np.einsum("kij,kj->ki", Ainv[a], basis)[:, :2] / h  # rows of the linear part
-    G = om[:, None] * coef
-    G[~ok[a]] = vol * g[~ok[a]]
-    return G
-
-
-def reverse_pairs(start, nb):
-    """For each CSR entry k = (a, b), the entry of (b, a) (the lists are symmetric)."""
-    n = len(start) - 1
-    a = np.repeat(np.arange(n), np.diff(start))
-    key = a.astype(np.int64) * n + nb
-    rkey = nb.astype(np.int64) * n + a
-    srt = np.argsort(key)
-    pos = np.searchsorted(key[srt], rkey)
-    rev = srt[pos]
-    assert np.array_equal(key[rev], rkey), "solid neighbour lists are not symmetric"
-    return rev
-
-
-def mirror_partners(cfg: SceneConfig, x, block, clamped):
-    """ghost_of (n,): for a clamp particle of a block with clamp_condition: mirror, the index of the
-    body particle at its mirror image across the clamp face (-1 where there is none, and for every
-    other particle); mirror_of (n,) is the inverse map."""
-    n = len(x)
-    ghost_of = np.full(n, -1, np.int32)
-    dx = cfg.solid_dx
-    for bi, (name, s) in enumerate(cfg.solids.items()):
-        if s.clamp is None or s.clamp_condition != "mirror":
-            continue
-        b, c = s.shape.box, s.clamp.box
-        tol = 1e-9 + 0.01 * dx
-        faces = [(0, -1, c.max[0] <= b.min[0] + tol), (0, 1, c.min[0] >= b.max[0] - tol),
-                 (1, -1, c.max[1] <= b.min[1] + tol), (1, 1, c.min[1] >= b.max[1] - tol)]
-        face = [(ax, side) for ax, side, ok in faces if ok]
-        if len(face) != 1:
-            raise ValueError(f"solids.{name}: clamp_condition mirror needs a clamp box that touches exactly one "
-                             f"face of the shape (clamp {c.min}..{c.max}, shape {b.min}..{b.max})")
-        ax, side = face[0]
-        body = np.nonzero((block == bi) & (clamped == 0))[0]
-        # the face is the body lattice's own (last row + dx/2), not the box face: a box that is no
-        # multiple of dx ends short of its lattice face (the 79 mm gate at dx = 2 mm: rows to 0.077,
-        # face 0.078), and mirrored across the box face no ghost met a body particle; the clamp
-        # then held U = 0 with stress-free particles, a hinge (+83 % static deflection)
-        pos = x[body, ax].max() + 0.5 * dx if side > 0 else x[body, ax].min() - 0.5 * dx
-        key = {tuple(k): i for k, i in zip(np.round(x[body] / (0.5 * dx)).astype(np.int64).tolist(), body)}
-        for ci in np.nonzero((block == bi) & (clamped != 0))[0]:
-            img = x[ci].copy()
-            img[ax] = 2 * pos - img[ax]
-            j = key.get(tuple(np.round(img / (0.5 * dx)).astype(np.int64).tolist()))
-            if j is not None and np.linalg.norm(x[j] - img) < 0.01 * dx:
-                ghost_of[ci] = j
-            elif abs(x[ci, ax] - pos) < K.SUPPORT * cfg.solid_h:
-                raise ValueError(f"solids.{name}: the mirror clamp particle at {x[ci].tolist()} (within the kernel "
-                                 f"support of the clamp face {'xy'[ax]} = {pos:g}) has no body particle at "
-                                 f"its image {img.tolist()}: give the clamp box the body's width")
-    mirror_of = np.full(n, -1, np.int32)
-    has = ghost_of >= 0
-    mirror_of[ghost_of[has]] = np.nonzero(has)[0]
-    return ghost_of, mirror_of
-
-
-def initial_velocity(cfg: SceneConfig, x, block, clamped):
-    """Initial velocities (n, 2) of the solid particles from each block's initial_velocity."""
-    v = np.zeros_like(x)
-    for bi, (name, s) in enumerate(cfg.solids.items()):
-        sel = (block == bi) & (clamped == 0)
-        iv = s.initial_velocity
-        kind = iv.kind if iv is not None else "none"
-        if kind == "uniform":
-            v[sel] = iv.uniform.value
-        elif kind == "cantilever_mode":
-            cm = iv.cantilever_mode
-            box = s.shape.box
-            length = cm.length if cm.length is not None else box.max[0] - box.min[0]
-            xs = x[sel, 0] - box.min[0]  # from the clamp face: the shape's min x
-            v[sel, 1] = cm.V0 * s.material.sound_speed * cantilever_mode_shape(xs, cm.kL, length)
-    return v
-
+from .. import sph_kernel as K
+from ..config import SceneConfig
+from ..neighbors import CellGrid
+from .materials import MODELS, material_cauchy, material_pk1, strain_energy
+from .reference import ReferencePairs, initial_velocity, mirror_partners
 
 # Steps per kernel launch. 1: one launch per step (both passes in one kernel). 4 saves another ~20 %
 # of the step time at ~1,000 particles (Taichi's Python-side launch cost is ~50 us) but compiles
@@ -244,13 +55,30 @@ class SolidSolver:
         self.alpha, self.beta = float(av.alpha), float(av.beta)
         self.viscous = self.alpha > 0.0 or self.beta > 0.0
         self.correct = bool(cfg.solid_solver.kernel_correction)
+        self._body_constants(cfg)
+        self._allocate(n)
+        x, blk, clamp = self._reference_layout(cfg, layout)
+        self._mirror_clamps(cfg, x, blk, clamp)
+        self._reference_pairs(cfg, x)
+        self.v.from_numpy(initial_velocity(cfg, x, blk, clamp))
+        self._point_sets = []  # material-point probe fields (add_points)
+        self.t = 0.0
+        self.steps = 0
+        self.energy_history = []  # (t, kinetic, elastic) at the end of every advance()
+        self.peak = None  # snapshot at the first maximum of max |U| (benchmark figures)
+        self._peak_open = True
+        self._diagnose()
+        self._record()
+
+    # ---- set-up (once) --------------------------------------------------------------------------
+    def _body_constants(self, cfg):
+        """Per-body constants (small fields, indexed by block), c_p (the fastest P-wave speed, for the
+        time step) and the body force."""
         mats = [s.material for s in cfg.solids.values()]
         nb = len(mats)
-        # the density each body's particles carry (solids.<name>.mass: the box's mass shared out, by default)
+        # the density each body's particles carry: the box's mass shared out (SolidBlock.particle_density)
         rho = [s.particle_density(cfg.solid_dx) for s in cfg.solids.values()]
         self.c_p = max(m.p_wave_speed_at(r) for m, r in zip(mats, rho))
-
-        # per-body constants (small fields, indexed by block)
         self.lam = ti.field(float, nb)
         self.mu = ti.field(float, nb)
         self.rho0 = ti.field(float, nb)
@@ -264,7 +92,10 @@ class SolidSolver:
         self.c0.from_numpy(np.array([m.sound_speed_at(r) for m, r in zip(mats, rho)], float))
         self.xi.from_numpy(np.array([s.damping for s in cfg.solids.values()], float))
         self._rho0_np = np.array(rho, float)
+        self.gravity = ti.Vector([float(cfg.gravity[0]), float(cfg.gravity[1])])
 
+    def _allocate(self, n):
+        """The per-particle fields."""
         # reference configuration (set once)
         self.X0 = ti.Vector.field(2, float, n)
         self.block = ti.field(ti.i32, n)
@@ -272,7 +103,6 @@ class SolidSolver:
         self.elastic = ti.field(ti.i32, n)  # 0: a stress-free clamp particle (mirror clamps)
         self.ghost_of = ti.field(ti.i32, n)  # mirror clamps: the body particle a ghost copies (-1: none)
         self.mirror_of = ti.field(ti.i32, n)  # the ghost of a body particle (-1: none)
-        self.nb_start = ti.field(ti.i32, n + 1)
         # integrated state
         self.u = ti.Vector.field(2, float, n)
         self.v = ti.Vector.field(2, float, n)
@@ -285,14 +115,16 @@ class SolidSolver:
         self.sigma = ti.Matrix.field(2, 2, float, n)
         # coupling: acceleration from the fluid, held over a fluid step
         self.f_fluid = ti.Vector.field(2, float, n)
-        self.gravity = ti.Vector([float(cfg.gravity[0]), float(cfg.gravity[1])])
         # diagnostics (0-D)
         self.diag_ke = ti.field(float, ())
         self.diag_ee = ti.field(float, ())
         self.diag_umax = ti.field(float, ())
         self.diag_bad = ti.field(ti.i32, ())
 
-        # sort the layout into cell order once, then build the fixed neighbour lists
+    def _reference_layout(self, cfg, layout):
+        """Sort the layout into cell order once (``layout_order``), fill X0, block, clamped and bin
+        them in ``grid``; returns the sorted positions, blocks and clamp flags (numpy)."""
+        n = self.n
         x = np.asarray(layout.x, float)
         self.X0.from_numpy(x)
         self.grid = CellGrid(cfg.domain.min, cfg.domain.max, K.SUPPORT * self.h, n)
@@ -308,7 +140,10 @@ class SolidSolver:
         self.grid.build(self.X0, n, "solid particle")
         self._X0_np, self._block_np, self._clamped_np = x, blk, clamp
         self._mass_np = self._rho0_np[blk] * self.vol  # particle masses (momentum, fluid_force)
-        self._point_sets = []  # material-point probe fields (add_points)
+        return x, blk, clamp
+
+    def _mirror_clamps(self, cfg, x, blk, clamp):
+        """Ghost / mirror partners of the mirror clamps; their clamp particles carry no stress."""
         ghost_of, mirror_of = mirror_partners(cfg, x, blk, clamp)
         mirror_blocks = [i for i, s in enumerate(cfg.solids.values()) if s.clamp_condition == "mirror"]
         elastic = ~((clamp != 0) & np.isin(blk, mirror_blocks))
@@ -318,68 +153,12 @@ class SolidSolver:
         self._elastic_np = elastic
         self.has_mirror = bool(mirror_blocks)
 
-        cnt = ti.field(ti.i32, n)
-        self._count_neighbours(cnt)
-        start = np.zeros(n + 1, np.int32)
-        start[1:] = np.cumsum(cnt.to_numpy())
-        self.n_pairs = int(start[-1])
-        self.nb_start.from_numpy(start)
-        self.nb = ti.field(ti.i32, max(1, self.n_pairs))
-        self.g = ti.Vector.field(2, float, max(1, self.n_pairs))
-        self.G = ti.Vector.field(2, float, max(1, self.n_pairs))  # G_ab
-        self.Gr = ti.Vector.field(2, float, max(1, self.n_pairs))  # G_ba of the same pair
-        self.Gsum = ti.Vector.field(2, float, n)  # sum_b G_ab
-        self._fill_neighbours()
-        nbs, gs = self.nb.to_numpy()[:self.n_pairs], self.g.to_numpy()[:self.n_pairs]
-        G = reference_gradients(x, start, nbs, gs, self.vol, self.h, self.correct,
-                                cfg.solid_solver.gradient_order)
-        rev = reverse_pairs(start, nbs)
-        if self.n_pairs:
-            self.G.from_numpy(G)
-            self.Gr.from_numpy(G[rev])
-            gsum = np.zeros((n, 2))
-            np.add.at(gsum, np.repeat(np.arange(n), np.diff(start)), G)
-            self.Gsum.from_numpy(gsum)
-
-        self.v.from_numpy(initial_velocity(cfg, x, blk, clamp))
-        self.t = 0.0
-        self.steps = 0
-        self.energy_history = []  # (t, kinetic, elastic) at the end of every advance()
-        self.peak = None  # snapshot at the first maximum of max |U| (benchmark figures)
-        self._peak_open = True
-        self._diagnose()
-        self._record()
-
-    # ---- reference configuration (once) ---------------------------------------------------------
-    @ti.func
-    def _is_neighbour(self, i, j):
-        return j != i and self.block[i] == self.block[j] and \
-            (self.X0[i] - self.X0[j]).norm() < K.SUPPORT * self.h
-
-    @ti.func
-    def _count_pair(self, i, j, c: ti.template()):
-        if self._is_neighbour(i, j):
-            c += 1
-
-    @ti.func
-    def _fill_pair(self, i, j, k: ti.template()):
-        if self._is_neighbour(i, j):
-            self.nb[k] = j
-            self.g[k] = K.grad_w(self.X0[i] - self.X0[j], self.h)
-            k += 1
-
-    @ti.kernel
-    def _count_neighbours(self, cnt: ti.template()):
-        for i in range(self.n):
-            c = 0
-            self.grid.for_each_neighbor(i, self.X0[i], self._count_pair, c)
-            cnt[i] = c
-
-    @ti.kernel
-    def _fill_neighbours(self):
-        for i in range(self.n):
-            k = self.nb_start[i]
-            self.grid.for_each_neighbor(i, self.X0[i], self._fill_pair, k)
+    def _reference_pairs(self, cfg, x):
+        """The fixed neighbour lists and corrected gradient weights (``ReferencePairs``)."""
+        p = ReferencePairs(self.X0, x, self.block, self.grid, self.h, self.vol, self.correct,
+                           cfg.solid_solver.gradient_order)
+        self.n_pairs = p.n_pairs
+        self.nb_start, self.nb, self.g, self.G, self.Gr, self.Gsum = p.start, p.nb, p.g, p.G, p.Gr, p.Gsum
 
     # ---- one step -------------------------------------------------------------------------------
     @ti.func
