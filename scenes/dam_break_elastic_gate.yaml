@@ -25,13 +25,13 @@ solids:
     shape: {box: {min: [0.1, 0.0], max: [0.105, 0.079]}}
     clamp: {box: {min: [0.1, 0.079], max: [0.105, 0.085]}}
     material: {density: 1100, youngs_modulus: 12.0e6, poisson: 0.4}
-    # mass: shape (the default): the 4 x 63 particles of the 1.25 mm lattice cover 5 x 78.75 mm of the 5 x 79 mm
+    # each body's particles carry its box's mass: the 4 x 63 particles of the 1.25 mm lattice cover 5 x 78.75 mm of the 5 x 79 mm
     # gate and carry its full mass (each 1.003 x 1100 kg/m^3 x solid_dx^2; on the 2 mm lattice 2 x 39 particles,
     # 1.266 x: with that lattice's 79 % the gate peaked at 0.103 s and closed early)
 fluid_solver:
   # two_level: Jacobi plus an exact coarse solve on the grid's cells (taichi_fsi/coarse.py), 6-9x fewer iterations than METHOD.md's Jacobi baseline (docs/fluid.md, session 13)
   pcg: {tol: 1.0e-4, max_iter: 500, preconditioner: two_level}
-  # Skillen's row blend: with the gate's real mass (solids.gate.mass: shape, the default) and the scale blend
+  # Skillen's row blend: with the gate's real mass (its box's, shared by its particles) and the scale blend
   # the run blew up at 0.153 s (a water pocket under the closing gate at +108 / -34 / +688 kPa on
   # successive steps); with row it holds (docs/fluid.md, session 9)
   free_surface: {blend: row}

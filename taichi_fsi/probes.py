@@ -2,8 +2,8 @@
 
 Kinds (config.PROBE_KINDS):
 - ``solid_point``: the displacement of the material point ``at`` (reference configuration), carried
-  from the particle nearest it by its deformation gradient (``extrapolate: false``: that particle's
-  own displacement); columns ``<name>_ux``, ``<name>_uy``.
+  from the particle nearest it by its deformation gradient (``SolidSolver.point_displacements``);
+  columns ``<name>_ux``, ``<name>_uy``.
 - ``fluid_front``: largest x of the fluid (of ``body`` if given); column ``<name>``.
 - ``pressure``: kernel-interpolated fluid pressure at ``at``; column ``<name>``. ``method: shepard``
   (Shepard-normalised over fluid and in-solve boundary particles) or ``wall_extrapolated`` (fluid
@@ -27,7 +27,7 @@ class ProbeSet:
         self.sim = sim
         self.columns = ["t"]
         self.rows = []
-        self._solid = []  # (name, particle index, material point or None)
+        self._solid = []  # (name, particle index, material point)
         self._front = []  # (name, block or None)
         self._pressure = []  # (name, point)
         self._speed = []  # names
@@ -35,7 +35,7 @@ class ProbeSet:
         self._force = []  # (name, solid block)
         for name, p in cfg.probes.items():
             if p.kind == "solid_point":
-                self._solid.append((name, sim.solid.nearest_particle(p.body, p.at), p.at if p.extrapolate else None))
+                self._solid.append((name, sim.solid.nearest_particle(p.body, p.at), p.at))
             elif p.kind == "fluid_front":
                 self._front.append((name, p.body))
             elif p.kind == "pressure":

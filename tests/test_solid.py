@@ -134,9 +134,7 @@ def test_a_solid_point_probe_reads_the_corner_of_a_rotated_body_not_the_particle
     rigid motion. The plate's corner (0.2, 0.01) has no particle on it (the 4 mm lattice's nearest is 2 mm
     inside on each axis): that particle's own displacement misses the corner's by th x 2.8 mm."""
     corner = [0.2, 0.01]
-    sim = _free_plate(scene_path, **{"probes.corner": {"kind": "solid_point", "body": "plate", "at": corner},
-                                     "probes.inner": {"kind": "solid_point", "body": "plate", "at": corner,
-                                                      "extrapolate": False}})
+    sim = _free_plate(scene_path, **{"probes.corner": {"kind": "solid_point", "body": "plate", "at": corner}})
     s = sim.solid
     th, c = 0.6, np.array([0.003, -0.002])
     R = np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]])
@@ -145,7 +143,7 @@ def test_a_solid_point_probe_reads_the_corner_of_a_rotated_body_not_the_particle
     p = sim.probes()
     exact = (R - np.eye(2)) @ np.array(corner) + c
     got = np.array([p["corner_ux"][-1], p["corner_uy"][-1]])
-    inner = np.array([p["inner_ux"][-1], p["inner_uy"][-1]])
+    inner = s.u.to_numpy()[s.nearest_particle("plate", corner)]  # that particle's own displacement
     assert np.abs(got - exact).max() < 1e-12
     assert np.abs(inner - exact).max() > 1e-3  # the particle 2 mm inside on each axis
 
@@ -276,20 +274,17 @@ def test_the_baffle_scenes_obstacle_bends_like_a_beam_at_the_scenes_solid_spacin
     assert abs(err) < 0.05, err
 
 
-@pytest.mark.parametrize("mass", ["shape", "lattice"])
-def test_the_gate_carries_the_mass_of_its_box_whatever_its_lattice_leaves_out(scene_path, mass):
-    """The 79 x 5 mm gate on a 2 mm lattice (the scene's until session 11) is 2 x 39 particles (3.12e-4 m^2 against the box's 3.95e-4).
-    With solids.gate.mass: shape (the default) the body's momentum at a uniform velocity is
-    density x box area x v, the gate's real mass; with lattice it is density x solid_dx^2 per particle,
-    79 % of it."""
+def test_the_gate_carries_the_mass_of_its_box_whatever_its_lattice_leaves_out(scene_path):
+    """The 79 x 5 mm gate on a 2 mm lattice is 2 x 39 particles (3.12e-4 m^2 against the box's 3.95e-4).
+    The body's particles carry the box's mass, shared equally: its momentum at a uniform velocity is
+    density x box area x v, the gate's real mass, not density x solid_dx^2 per particle (79 % of it)."""
     v = np.array([0.3, -0.2])
     sim = Simulation.from_scene(scene_path("dam_break_elastic_gate"), render=False, overrides={
-        "fluids": {}, "walls": {}, "probes": {}, "time.end": 0.01, "solids.gate.mass": mass, "resolution.solid_dx": 0.002,
+        "fluids": {}, "walls": {}, "probes": {}, "time.end": 0.01, "resolution.solid_dx": 0.002,
         "solids.gate.initial_velocity": {"uniform": {"value": v.tolist()}}})
     s = sim.solid
     box_mass = 1100.0 * 0.005 * 0.079
     n_body = int((s._clamped_np == 0).sum())
     assert n_body == 78
-    expect = box_mass if mass == "shape" else 1100.0 * 0.002 ** 2 * n_body
-    assert np.allclose(s.momentum(), expect * v, rtol=1e-12)
-    assert (expect / box_mass == 1.0) if mass == "shape" else abs(expect / box_mass - 0.79) < 0.005
+    assert np.allclose(s.momentum(), box_mass * v, rtol=1e-12)
+    assert abs(1100.0 * 0.002 ** 2 * n_body / box_mass - 0.79) < 0.005

@@ -20,15 +20,13 @@ from .. import sph_kernel as K
 from ..config import SceneConfig
 
 
-def reference_gradients(X0, start, nb, g, vol, h, correct=True, order=2):
+def reference_gradients(X0, start, nb, g, vol, h, order=2):
     """Corrected gradient weights G (n_pairs, 2) on the reference configuration (numpy, once).
 
     X0 (n, 2); CSR neighbours start (n+1,), nb (n_pairs,); g (n_pairs, 2) = grad0 W_ab."""
     n = len(X0)
     a = np.repeat(np.arange(n), np.diff(start))
     d = X0[nb] - X0[a]  # X_b - X_a
-    if not correct:
-        return vol * g
     r = np.linalg.norm(d, axis=1)
     om = vol * np.where(r > 0, -(g * (-d)).sum(1) / np.maximum(r, 1e-300) ** 2, 0.0)  # V0 |W'| / r
     if order == 1:
@@ -68,7 +66,7 @@ class ReferencePairs:
     body only, found through the cell grid built on X0), the kernel gradients ``g_ab = grad0 W(X_a - X_b)``,
     the corrected weights ``G`` (G_ab), ``Gr`` (G_ba of the same pair) and ``Gsum`` (sum_b G_ab)."""
 
-    def __init__(self, X0, x, block, grid, h, vol, correct, order):
+    def __init__(self, X0, x, block, grid, h, vol, order):
         """X0, block: the solver's reference-position and body fields; x: X0 as numpy (float64)."""
         n = self.n = len(x)
         self.X0, self.block, self.grid, self.h = X0, block, grid, h
@@ -87,7 +85,7 @@ class ReferencePairs:
         self.Gsum = ti.Vector.field(2, float, n)
         self._fill_neighbours()
         nbs, gs = self.nb.to_numpy()[:self.n_pairs], self.g.to_numpy()[:self.n_pairs]
-        G = reference_gradients(x, start, nbs, gs, vol, h, correct, order)
+        G = reference_gradients(x, start, nbs, gs, vol, h, order)
         rev = reverse_pairs(start, nbs)
         if self.n_pairs:
             self.G.from_numpy(G)

@@ -54,7 +54,6 @@ class SolidSolver:
         av = cfg.solid_solver.artificial_viscosity
         self.alpha, self.beta = float(av.alpha), float(av.beta)
         self.viscous = self.alpha > 0.0 or self.beta > 0.0
-        self.correct = bool(cfg.solid_solver.kernel_correction)
         self._body_constants(cfg)
         self._allocate(n)
         x, blk, clamp = self._reference_layout(cfg, layout)
@@ -155,8 +154,7 @@ class SolidSolver:
 
     def _reference_pairs(self, cfg, x):
         """The fixed neighbour lists and corrected gradient weights (``ReferencePairs``)."""
-        p = ReferencePairs(self.X0, x, self.block, self.grid, self.h, self.vol, self.correct,
-                           cfg.solid_solver.gradient_order)
+        p = ReferencePairs(self.X0, x, self.block, self.grid, self.h, self.vol, cfg.solid_solver.gradient_order)
         self.n_pairs = p.n_pairs
         self.nb_start, self.nb, self.g, self.G, self.Gr, self.Gsum = p.start, p.nb, p.g, p.G, p.Gr, p.Gsum
 
@@ -332,11 +330,10 @@ class SolidSolver:
 
     def add_points(self, idx, at) -> int:
         """Register material points for ``point_displacements``: one per particle ``idx[q]``, at the
-        reference point ``at[q]`` (None: the particle itself). The offsets X - X_a are uploaded once;
-        returns the slot to read them by."""
+        reference point ``at[q]``. The offsets X - X_a are uploaded once; returns the slot to read
+        them by."""
         idx = np.asarray(idx, np.int64).reshape(-1)
-        d = np.array([np.zeros(2) if a is None else np.asarray(a, float) - self._X0_np[i]
-                      for i, a in zip(idx, at)], float).reshape(-1, 2)
+        d = np.asarray(at, float).reshape(-1, 2) - self._X0_np[idx]
         k = len(idx)
         fi, fd, fo = ti.field(ti.i32, max(k, 1)), ti.Vector.field(2, float, max(k, 1)), ti.Vector.field(2, float, max(k, 1))
         if k:
