@@ -11,8 +11,6 @@ A step reads like the paper's algorithm (METHOD.md sections 2, 5):
 After each step the probes are sampled, stability is checked, and output is written at
 ``output.every``. Physics modules never see YAML or CLI flags: they take the SceneConfig.
 """
-import math
-import sys
 import time
 from collections import defaultdict
 from pathlib import Path
@@ -20,18 +18,15 @@ from pathlib import Path
 import numpy as np
 
 from . import output as io
+from .checkpoint import CHECKPOINT, load_checkpoint, save_checkpoint
 from .config import SceneConfig, load_scene, resolved_dict
 from .geometry import fluid_layout, solid_layout, wall_layout
 from .neighbors import DomainError
 from .probes import ProbeSet
-from .timestep import fluid_dt, free_fall_speed, solid_outer_step, solid_substeps
+from .stability import StabilityMonitor, UnstableError
+from .timestep import fluid_dt, fluid_dt_limits, free_fall_speed, outer_step, solid_p_wave_speed, solid_stable_dt
 
-
-ENERGY_CHECK_EVERY = 25  # outer steps between runaway-energy checks
-
-
-class UnstableError(RuntimeError):
-    """The run went unstable; the message says what, where and when."""
+__all__ = ["Simulation", "UnstableError", "estimated_limits", "planned_stages"]
 
 
 def planned_stages(cfg: SceneConfig):
@@ -49,25 +44,33 @@ def planned_stages(cfg: SceneConfig):
 
 
 def estimated_limits(cfg: SceneConfig):
-    """Time-step limits a scene implies, before running (for `taichi-fsi check`)."""
+    """Time-step limits a scene implies, before running (for `taichi-fsi check`); the fluid step and
+    the solid sub-steps are the stepper's first (``timestep.outer_step``) at the speed estimate."""
     out = {"h": cfg.h, "support": 2 * cfg.h}
+    cp = solid_p_wave_speed(cfg) if cfg.has_solid else None
+    dt_s = solid_stable_dt(cfg, cp) if cfg.has_solid else None
     if cfg.has_fluid:
         u_est = free_fall_speed(cfg)
         nu = max(b.dynamic_viscosity / b.density for b in cfg.fluids.values())
+        lim = fluid_dt_limits(cfg.time, cfg.h, u_est, 0.0, nu)
         out["fluid_u_max_estimate"] = u_est
-        out["fluid_dt_cfl"] = cfg.time.cfl * cfg.h / u_est
-        out["fluid_dt_viscous"] = cfg.time.viscous_cfl * cfg.h ** 2 / nu if nu > 0 else float("inf")
-        out["fluid_dt"] = cfg.time.dt or fluid_dt(cfg.time, cfg.h, u_est, 0.0, nu)
+        out["fluid_dt_cfl"] = lim["cfl"]
+        out["fluid_dt_viscous"] = lim.get("viscous", float("inf"))
+        out["fluid_dt"], nsub = outer_step(cfg, cfg.time.end, fluid_dt(cfg.time, cfg.h, u_est, 0.0, nu), dt_s)
     if cfg.has_solid:
         rho = {n: s.particle_density(cfg.solid_dx) for n, s in cfg.solids.items()}
-        cp = max(s.material.p_wave_speed_at(rho[n]) for n, s in cfg.solids.items())
         out["solid_particle_density"] = rho
         out["solid_sound_speed_c0"] = {n: s.material.sound_speed_at(rho[n]) for n, s in cfg.solids.items()}
         out["solid_p_wave_speed"] = cp
-        out["solid_dt"] = cfg.solid_solver.dt_safety * cfg.solid_h / cp
+        out["solid_dt"] = dt_s
         if cfg.has_fluid:
-            out["solid_substeps_per_fluid_step"] = solid_substeps(cfg, out["fluid_dt"], out["solid_dt"])
+            out["solid_substeps_per_fluid_step"] = nsub
     return out
+
+
+def _monitored(name):
+    """A Simulation attribute that is the StabilityMonitor's `name` (read and set through it)."""
+    return property(lambda sim: getattr(sim.stability, name), lambda sim, v: setattr(sim.stability, name, v))
 
 
 class Simulation:
@@ -86,8 +89,6 @@ class Simulation:
         self.timers = defaultdict(float)
         self.pcg_iters = []
         self.pcg_not_converged = 0
-        self.warnings = []  # run-time findings that do not stop the run (summary.json `warnings`)
-        self.wall_penetration_checks = 0  # checks that found a fluid particle through a wall's first row
         self.last_dt = None
         self.solid = None
         self.fluid = None
@@ -98,11 +99,7 @@ class Simulation:
             from .fluid import FluidSolver
             self.fluid = FluidSolver(cfg, fluid_layout(cfg), wall_layout(cfg), solid=self.solid)
         self._probes = ProbeSet(cfg, self)
-        self._energy_budget = None
-        self._y_ref = None
-        self.particle_energy_checks = 0  # checks that found a fluid particle over the particle-energy bound
-        self.particle_energy_max_ratio = 0.0  # largest specific energy seen / the start's largest
-        self._e_ref = self._particle_energy_reference()
+        self.stability = StabilityMonitor(cfg, self)
         self._started = False
         self.wall_time = 0.0
         self._next_probe_t = 0.0
@@ -146,24 +143,22 @@ class Simulation:
                 "wall": self.fluid.n_wall if self.fluid else int(wall_layout(self.cfg).n),
                 "solid": self.solid.n if self.solid else 0}
 
-    # ---- time step ------------------------------------------------------------------------------
-    def _dt_solid_outer(self):
-        target = solid_outer_step(self.cfg)
-        return target, solid_substeps(self.cfg, target, self.solid.stable_dt())
+    # ---- the stability checks' counters (summary.json, checkpoints; owned by self.stability) -----
+    warnings = _monitored("warnings")
+    wall_penetration_checks = _monitored("wall_penetration_checks")
+    particle_energy_checks = _monitored("particle_energy_checks")
+    particle_energy_max_ratio = _monitored("particle_energy_max_ratio")
+    _energy_budget = _monitored("energy_budget")
+    _y_ref = _monitored("y_ref")
 
+    # ---- time step ------------------------------------------------------------------------------
     def step(self):
         """Advance one outer step. Raises UnstableError / DomainError on failure."""
         cfg = self.cfg
         t_step = time.perf_counter()
-        remaining = cfg.time.end - self.t
+        dt, nsub = outer_step(cfg, cfg.time.end - self.t, self.fluid.max_dt() if self.fluid is not None else None,
+                              self.solid.stable_dt() if self.solid is not None else None)
         if self.fluid is not None:
-            dt = cfg.time.dt if cfg.time.dt is not None else self.fluid.max_dt()
-            if remaining > 1e-12:
-                # land on time.end in equal steps: dt = remaining / ceil(remaining / dt_max), so the
-                # step never jumps near the end (a short last step spikes the pressure: the projection
-                # carries last step's residual divergence, scaled by rho / dt)
-                dt = remaining / math.ceil(remaining / dt - 1e-9)
-            nsub = solid_substeps(cfg, dt, self.solid.stable_dt()) if self.solid is not None else 0
             t0 = time.perf_counter()
             stats = self.fluid.step(dt)  # 1. projection step (+ pressure load on the solid)
             for k, v in stats.get("timers", {}).items():
@@ -172,22 +167,17 @@ class Simulation:
             self.pcg_iters.append(stats.get("pcg_iters", 0))
             if not stats.get("pcg_converged", True):
                 self.pcg_not_converged += 1
-            res = stats.get("pcg_residual", 0.0)
-            if not np.isfinite(res) or res > 1.0:
-                raise UnstableError(f"PCG failure: relative residual {res:.3g} after {stats.get('pcg_iters')} "
-                                    f"iterations (step {self.steps}, t = {self.t:.6g} s)")
-            self._check_fluid_cfl(dt)
+            self.stability.check_pcg(stats)
+            self.stability.check_fluid_cfl(dt)
             if self.solid is not None:  # 2. solid sub-steps under the held load
-                self._check_solid_dt(dt / nsub, nsub)
+                self.stability.check_solid_dt(dt / nsub, nsub)
                 t0 = time.perf_counter()
                 self.solid.advance(dt / nsub, nsub)
                 self.fluid.after_solid_advance()
                 self.timers["solid"] += time.perf_counter() - t0
                 self.substeps_total += nsub
         else:
-            dt, nsub = self._dt_solid_outer()
-            dt = min(dt, remaining) if remaining > 1e-12 else dt
-            self._check_solid_dt(dt / nsub, nsub)
+            self.stability.check_solid_dt(dt / nsub, nsub)
             t0 = time.perf_counter()
             self.solid.advance(dt / nsub, nsub)
             self.timers["solid"] += time.perf_counter() - t0
@@ -197,126 +187,7 @@ class Simulation:
             self.timers["first_step"] = time.perf_counter() - t_step
         self.steps += 1
         self.last_dt = dt
-        if self.steps % cfg.stability.check_every == 0:
-            self._check_health()
-        if self.steps % ENERGY_CHECK_EVERY == 1 or self.steps == 1:
-            self._check_energy()
-
-    def _check_solid_dt(self, dt_s, nsub):
-        """The central-difference step must stay under the Courant limit h / c_p (dt_safety = 1)."""
-        limit = self.solid.stable_dt() / self.cfg.solid_solver.dt_safety
-        if dt_s > limit * (1 + 1e-9):
-            raise UnstableError(
-                f"solid time-step violation: dt_S = {dt_s:.3g} s > h / c_p = {limit:.3g} s "
-                f"({nsub} sub-steps per step of {dt_s * nsub:.3g} s; solid_solver.substeps = "
-                f"{self.cfg.solid_solver.substeps}) at step {self.steps}, t = {self.t:.6g} s")
-
-    def _check_fluid_cfl(self, dt):
-        """With a fixed time.dt the fluid Courant number dt U_max / h must stay <= 1."""
-        if self.cfg.time.dt is None or not hasattr(self.fluid, "max_speed"):
-            return
-        u = self.fluid.max_speed()
-        cr = dt * u / self.cfg.h
-        if cr > 1.0:
-            raise UnstableError(f"CFL violation: dt = {dt:.3g} s with U_max = {u:.3g} m/s gives Courant number "
-                                f"{cr:.3g} > 1 (time.dt fixed) at step {self.steps}, t = {self.t:.6g} s")
-
-    def _check_energy(self):
-        """Runaway energy: kinetic + elastic energy beyond stability.energy_growth times the
-        energy the scene started with (initial kinetic + elastic + the fluid's potential energy
-        above its lowest particle)."""
-        e = self._energy_now()
-        if self._energy_budget is None:
-            self._energy_budget = e["kinetic"] + e["elastic"] + e.get("potential", 0.0) + 1e-9
-            return
-        cur = e["kinetic"] + e["elastic"]
-        if cur > self.cfg.stability.energy_growth * self._energy_budget:
-            raise UnstableError(f"runaway energy: kinetic + elastic = {cur:.3g} J/m > "
-                                f"{self.cfg.stability.energy_growth:g} x the initial budget {self._energy_budget:.3g} J/m "
-                                f"at step {self.steps}, t = {self.t:.6g} s")
-
-    def _energy_now(self):
-        e = {"kinetic": 0.0, "elastic": 0.0, "potential": 0.0}
-        if self.solid is not None:
-            se = self.solid.energy()
-            e["kinetic"] += se["kinetic"]
-            e["elastic"] += se["elastic"]
-        if self.fluid is not None:
-            f = self.fluid.snapshot()["fluid"]
-            m = self.fluid.rho * self.cfg.dx ** 2
-            g = np.asarray(self.cfg.gravity, float)
-            if self._y_ref is None:  # potential energy relative to the fluid's initial lowest point along g
-                self._y_ref = (np.where(g > 0, f["x"].max(axis=0), f["x"].min(axis=0)) if len(f["x"])
-                               else np.zeros(2))
-            e["kinetic"] += 0.5 * m * float(np.sum(f["v"] ** 2))
-            e["potential"] += float(np.sum(-m * (f["x"] - self._y_ref) @ g))
-        return e
-
-    def _particle_energy_reference(self):
-        """(phi0, e0) for the particle-energy check, from the scene's initial state (so a resumed run
-        has the same): phi0 the lowest potential -g . x of a fluid particle, e0 the largest specific
-        energy 0.5 |v|^2 - g . x - phi0 of a fluid particle or 0.5 |v|^2 of a solid one. None
-        without fluid or when e0 = 0 (no gravity, nothing moving: nothing to scale by)."""
-        if self.fluid is None or self.fluid.n_fluid == 0 or self.cfg.stability.particle_energy == "off":
-            return None
-        f = self.fluid.snapshot()["fluid"]
-        g = np.asarray(self.cfg.gravity, float)
-        phi = -f["x"] @ g
-        phi0 = float(phi.min())
-        e0 = float(np.max(0.5 * np.sum(f["v"] ** 2, axis=1) + phi - phi0))
-        if self.solid is not None:
-            v = self.solid.snapshot()["v"]
-            if len(v):
-                e0 = max(e0, float(np.max(0.5 * np.sum(v ** 2, axis=1))))
-        return (phi0, e0) if e0 > 0.0 else None
-
-    def _check_particle_energy(self):
-        """A fluid particle with more than particle_energy_factor times the start's largest specific
-        mechanical energy: garbage that the whole-run energy check cannot see (one particle carries
-        a negligible share of the total)."""
-        st = self.cfg.stability
-        if self._e_ref is None:
-            return
-        phi0, e0 = self._e_ref
-        e = self.fluid.max_specific_energy(phi0)
-        ratio = e / e0
-        self.particle_energy_max_ratio = max(self.particle_energy_max_ratio, ratio)
-        if ratio <= st.particle_energy_factor:
-            return
-        k, (x, y), speed = self.fluid.particle_with_energy(phi0, e)
-        msg = (f"fluid particle {k} at ({x:.6g}, {y:.6g}) has a specific energy of {e:.3g} J/kg (speed {speed:.3g} m/s), "
-               f"{ratio:.3g} x the largest at the start ({e0:.3g} J/kg; stability.particle_energy_factor = "
-               f"{st.particle_energy_factor:g}) at step {self.steps}, t = {self.t:.6g} s")
-        self._finding("particle_energy", msg)
-
-    def _finding(self, check, msg):
-        """What a warn | stop check found: stop raises; warn keeps the first message in `warnings` (and
-        stderr) and counts the checks that found one (`<check>_checks`)."""
-        if getattr(self.cfg.stability, check) == "stop":
-            raise UnstableError(msg)
-        n = getattr(self, f"{check}_checks")
-        if n == 0:
-            self.warnings.append(msg + f" (first found; stability.{check}: warn)")
-            if not self.quiet:
-                print(f"taichi-fsi: warning: {msg}", file=sys.stderr)
-        setattr(self, f"{check}_checks", n + 1)
-
-    def _check_health(self):
-        for part in (self.fluid, self.solid):
-            if part is None:
-                continue
-            msg = part.health()
-            if msg:
-                raise UnstableError(f"{msg} at step {self.steps}, t = {self.t:.6g} s")
-        mode = self.cfg.stability.wall_penetration
-        if self.fluid is not None and mode != "off":
-            hit = self.fluid.wall_penetration()
-            if hit is not None:
-                k, (x, y) = hit
-                self._finding("wall_penetration", f"fluid particle {k} at ({x:.6g}, {y:.6g}) is through a wall's "
-                              f"first particle row at step {self.steps}, t = {self.t:.6g} s")
-        if self.fluid is not None:
-            self._check_particle_energy()
+        self.stability.after_step()
 
     # ---- data access (API) ----------------------------------------------------------------------
     def particles(self):
@@ -472,69 +343,6 @@ class Simulation:
             except Exception as e:
                 summary["warnings"].append(f"rendering: {type(e).__name__}: {e}")
         io.write_json(self.out_dir / "summary.json", summary)
-
-
-CHECKPOINT = "checkpoint.npz"
-
-
-def _solvers(sim):
-    return [(name, part) for name, part in (("fluid", sim.fluid), ("solid", sim.solid)) if part is not None]
-
-
-def save_checkpoint(sim, path):
-    """Everything needed to continue the run as if unbroken: each solver's integrated state
-    (``state_fields()``: Taichi fields, saved whole, in their current particle order, plus
-    ``state_scalars()``), and the stepper's counters, probe rows and output schedule."""
-    st = {"t": np.float64(sim.t), "steps": np.int64(sim.steps), "substeps": np.int64(sim.substeps_total),
-          "frame_index": np.int64(sim._frame_index), "next_frame_t": np.float64(sim._next_frame_t),
-          "probe_rows": np.asarray(sim._probes.rows, float).reshape(-1, len(sim._probes.columns)),
-          "probe_next_t": np.float64(sim._probes._next_t),
-          "pcg_iters": np.asarray(sim.pcg_iters, np.int64), "pcg_not_converged": np.int64(sim.pcg_not_converged),
-          "warnings": np.asarray(sim.warnings, dtype=str), "wall_penetration_checks": np.int64(sim.wall_penetration_checks),
-          "particle_energy_checks": np.int64(sim.particle_energy_checks),
-          "particle_energy_max_ratio": np.float64(sim.particle_energy_max_ratio),
-          # the runaway-energy check's budget, set at its first check (a resumed run must not re-set it)
-          "energy_budget": np.float64(np.nan if sim._energy_budget is None else sim._energy_budget),
-          "y_ref": np.asarray(np.full(2, np.nan) if sim._y_ref is None else sim._y_ref, float),
-          "wall_time": np.float64(sim.wall_time)}
-    for name, part in _solvers(sim):
-        for k, f in part.state_fields().items():
-            st[f"{name}/{k}"] = f.to_numpy()
-        for k, v in getattr(part, "state_scalars", lambda: {})().items():
-            st[f"{name}/scalar/{k}"] = np.asarray(v)
-    io.write_npz(path, st)
-
-
-def load_checkpoint(sim, path):
-    d = np.load(path)
-    sim.t = float(d["t"])
-    sim.steps = int(d["steps"])
-    sim.substeps_total = int(d["substeps"])
-    sim._frame_index = int(d["frame_index"])
-    sim._next_frame_t = float(d["next_frame_t"])
-    sim._probes.rows = [list(r) for r in d["probe_rows"]]
-    sim._probes._next_t = float(d["probe_next_t"])
-    sim.pcg_iters = list(d["pcg_iters"])
-    sim.pcg_not_converged = int(d["pcg_not_converged"])
-    if "warnings" in d.files:  # checkpoints from before the wall-penetration check have none
-        sim.warnings = [str(w) for w in d["warnings"]]
-        sim.wall_penetration_checks = int(d["wall_penetration_checks"])
-    if "energy_budget" in d.files:  # checkpoints from before session 8 have none (the budget was then re-set)
-        sim.particle_energy_checks = int(d["particle_energy_checks"])
-        sim.particle_energy_max_ratio = float(d["particle_energy_max_ratio"])
-        b = float(d["energy_budget"])
-        sim._energy_budget = None if np.isnan(b) else b
-        y = np.asarray(d["y_ref"], float)
-        sim._y_ref = None if np.isnan(y).any() else y
-    sim.wall_time = float(d["wall_time"])
-    for name, part in _solvers(sim):
-        for k, f in part.state_fields().items():
-            f.from_numpy(d[f"{name}/{k}"])
-        sc = {k.split("/", 2)[2]: d[k][()] for k in d.files if k.startswith(f"{name}/scalar/")}
-        if sc:
-            part.load_state_scalars(sc)
-    sim._started = True
-    sim._resumed = True
 
 
 def _flatten_state(parts, t):

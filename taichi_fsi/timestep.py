@@ -1,15 +1,19 @@
-"""The time-step rules (one place): the fluid step's limits and the solid's sub-steps per outer step.
+"""The time-step rules (one place): the fluid step's limits, the solid's stable step and sub-steps, and
+the outer step a run takes.
 
-Used by the stepper (`Simulation.step`), by `taichi-fsi check` (`Simulation`-free estimates) and by
-the playground, so that what a scene prints before it runs is what it runs with.
+Used by the stepper (`Simulation.step`), the solvers (`FluidSolver.max_dt`, `SolidSolver.stable_dt`), by
+`taichi-fsi check` (`Simulation`-free estimates) and by the playground, so that what a scene prints
+before it runs is what it runs with.
 
 Fluid (METHOD.md 2):  dt_F = min(cfl h / max(u, u_floor),  force_cfl sqrt(h / a),  viscous_cfl h^2 / nu,  dt_max)
 with u the largest fluid speed of the last step, a its largest |u^{n+1} - u^n| / dt, nu the kinematic
 viscosity plus the largest eddy viscosity, u_floor the free-fall speed sqrt(2 g H) of the tallest
-fluid block (1 mm/s without gravity), so that the first step from rest is not unbounded.
+fluid block (1 mm/s without gravity), so that the first step from rest is not unbounded. A fixed
+``time.dt`` replaces dt_F; either way the steps are shortened to land on ``time.end`` in equal steps.
 
 Solid (METHOD.md 4):  n_sub = ceil(dt_outer / dt_S) (``solid_solver.substeps: auto``), 100 (``paper``:
-dt_S = 0.01 dt_F, as the paper) or a fixed N; dt_S = dt_safety h_S / c_p is the solver's stable step.
+dt_S = 0.01 dt_F, as the paper) or a fixed N; dt_S = dt_safety h_S / c_p is the solver's stable step,
+c_p the plane-strain P-wave speed of the stiffest body at its particle density.
 """
 import math
 
@@ -21,19 +25,35 @@ def free_fall_speed(cfg) -> float:
     return math.sqrt(2.0 * g * height) if g > 0 else 1e-3
 
 
+def fluid_dt_limits(time_cfg, h: float, u: float, a: float, nu: float) -> dict:
+    """Each limit of the fluid step that applies: cfl, force (force_cfl > 0 and a > 0), viscous (nu > 0),
+    dt_max (time.dt_max set). Arguments as ``fluid_dt``."""
+    lim = {"cfl": time_cfg.cfl * h / u}
+    if time_cfg.force_cfl > 0 and a > 0:
+        lim["force"] = time_cfg.force_cfl * math.sqrt(h / a)
+    if nu > 0:
+        lim["viscous"] = time_cfg.viscous_cfl * h ** 2 / nu
+    if time_cfg.dt_max is not None:
+        lim["dt_max"] = time_cfg.dt_max
+    return lim
+
+
 def fluid_dt(time_cfg, h: float, u: float, a: float, nu: float) -> float:
     """The fluid step's limit from the CFL, force and viscous conditions and time.dt_max.
 
     u: largest fluid speed (already floored by the caller with free_fall_speed); a: largest
     acceleration of the last step (0: none yet); nu: kinematic viscosity, eddy viscosity included."""
-    dt = time_cfg.cfl * h / u
-    if time_cfg.force_cfl > 0 and a > 0:
-        dt = min(dt, time_cfg.force_cfl * math.sqrt(h / a))
-    if nu > 0:
-        dt = min(dt, time_cfg.viscous_cfl * h ** 2 / nu)
-    if time_cfg.dt_max is not None:
-        dt = min(dt, time_cfg.dt_max)
-    return dt
+    return min(fluid_dt_limits(time_cfg, h, u, a, nu).values())
+
+
+def solid_p_wave_speed(cfg) -> float:
+    """c_p: the plane-strain P-wave speed of the stiffest solid body at its particle density."""
+    return max(s.material.p_wave_speed_at(s.particle_density(cfg.solid_dx)) for s in cfg.solids.values())
+
+
+def solid_stable_dt(cfg, c_p: float) -> float:
+    """dt_S = dt_safety h_S / c_p, the solid's stable central-difference step."""
+    return cfg.solid_solver.dt_safety * float(cfg.solid_h) / c_p
 
 
 def solid_substeps(cfg, dt_outer: float, dt_solid_stable: float) -> int:
@@ -51,3 +71,22 @@ def solid_outer_step(cfg) -> float:
     if cfg.time.dt is not None:
         return cfg.time.dt
     return cfg.output.probe_every or cfg.output.every / 20.0
+
+
+def outer_step(cfg, remaining: float, fluid_dt_limit=None, solid_dt_stable=None):
+    """(dt, n_sub) of the next outer step with `remaining` simulated seconds to time.end.
+
+    A fluid scene steps time.dt if set, else fluid_dt_limit (``FluidSolver.max_dt()``), landing on
+    time.end in equal steps: dt = remaining / ceil(remaining / dt), so the step never jumps near the
+    end (a short last step spikes the pressure: the projection carries the last step's residual
+    divergence, scaled by rho / dt). A solid-only scene steps ``solid_outer_step``, cut at time.end,
+    with the sub-steps of the full step. n_sub: solid steps of dt / n_sub (solid_dt_stable:
+    ``SolidSolver.stable_dt()``; 0 without a solid)."""
+    if cfg.has_fluid:
+        dt = cfg.time.dt if cfg.time.dt is not None else fluid_dt_limit
+        if remaining > 1e-12:
+            dt = remaining / math.ceil(remaining / dt - 1e-9)
+        return dt, (solid_substeps(cfg, dt, solid_dt_stable) if cfg.has_solid else 0)
+    dt = solid_outer_step(cfg)
+    nsub = solid_substeps(cfg, dt, solid_dt_stable)
+    return (min(dt, remaining) if remaining > 1e-12 else dt), nsub

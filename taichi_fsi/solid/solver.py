@@ -31,6 +31,7 @@ import taichi as ti
 from .. import sph_kernel as K
 from ..config import SceneConfig
 from ..neighbors import CellGrid
+from ..timestep import solid_p_wave_speed, solid_stable_dt
 from .materials import MODELS, material_cauchy, material_pk1, strain_energy
 from .reference import ReferencePairs, initial_velocity, mirror_partners
 
@@ -77,7 +78,7 @@ class SolidSolver:
         nb = len(mats)
         # the density each body's particles carry: the box's mass shared out (SolidBlock.particle_density)
         rho = [s.particle_density(cfg.solid_dx) for s in cfg.solids.values()]
-        self.c_p = max(m.p_wave_speed_at(r) for m, r in zip(mats, rho))
+        self.c_p = solid_p_wave_speed(cfg)
         self.lam = ti.field(float, nb)
         self.mu = ti.field(float, nb)
         self.rho0 = ti.field(float, nb)
@@ -248,7 +249,7 @@ class SolidSolver:
 
     def stable_dt(self) -> float:
         """dt_S = dt_safety h / c_p, c_p the plane-strain P-wave speed of the stiffest body."""
-        return self.cfg.solid_solver.dt_safety * self.h / self.c_p
+        return solid_stable_dt(self.cfg, self.c_p)
 
     def advance(self, dt_s: float, nsub: int):
         """nsub central-difference steps of dt_s, STEPS_PER_LAUNCH steps per kernel launch."""
