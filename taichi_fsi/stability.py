@@ -54,10 +54,11 @@ class StabilityMonitor:
                 f"{self.cfg.solid_solver.substeps}) {self._when()}")
 
     def check_fluid_cfl(self, dt):
-        """With a fixed time.dt the fluid Courant number dt U_max / h must stay <= 1."""
-        if self.cfg.time.dt is None or not hasattr(self.sim.fluid, "max_speed"):
+        """With a fixed time.dt the fluid Courant number dt U_max / h must stay <= 1 (U_max: the
+        largest fluid speed of the step just taken)."""
+        if self.cfg.time.dt is None:
             return
-        u = self.sim.fluid.max_speed()
+        u = self.sim.fluid.u_max
         cr = dt * u / self.cfg.h
         if cr > 1.0:
             raise UnstableError(f"CFL violation: dt = {dt:.3g} s with U_max = {u:.3g} m/s gives Courant number "

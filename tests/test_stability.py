@@ -50,6 +50,24 @@ def test_cli_exits_nonzero_on_an_unstable_run(tmp_path):
     assert "unstable" in r.stderr and "time-step violation" in r.stderr
 
 
+DAM = SCENES / "dam_break.yaml"
+DAM_COARSE = {"resolution.dx": 0.0097}  # 15 x 30 fluid particles
+
+
+def test_a_fluid_step_fixed_too_large_for_the_speed_stops_with_a_cfl_violation(tmp_path):
+    """With time.dt fixed the stepper checks the fluid Courant number dt U_max / h after each step
+    (U_max: the fluid's largest speed of that step). The released column runs at 2.7 m/s after a fixed
+    step of 20 ms, h = 11.6 mm: Courant number 4.6, and the run stops. A fixed step of 1 ms (0.1) runs."""
+    sim = Simulation.from_scene(DAM, overrides={**DAM_COARSE, "time.dt": 0.001, "time.end": 0.005}, render=False)
+    assert sim.run()["status"] == "ok"
+    sim = Simulation.from_scene(DAM, overrides={**DAM_COARSE, "time.dt": 0.02, "time.end": 0.1},
+                                out_dir=tmp_path, render=False)
+    s = sim.run()
+    assert s["status"] == "unstable"
+    assert s["message"].startswith("CFL violation: dt = 0.02 s") and "(time.dt fixed) at step 0" in s["message"]
+    assert (tmp_path / "last_good_state.npz").exists()
+
+
 TANK = SCENES / "hydrostatic.yaml"
 TANK_COARSE = {"resolution.dx": 0.02, "time.end": 0.2, "shifting.scheme": "none"}
 
