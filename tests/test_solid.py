@@ -144,7 +144,7 @@ def test_a_solid_point_probe_reads_the_corner_of_a_rotated_body_not_the_particle
     p = sim.probes()
     exact = (R - np.eye(2)) @ np.array(corner) + c
     got = np.array([p["corner_ux"][-1], p["corner_uy"][-1]])
-    inner = u[np.argmin(np.linalg.norm(s._X0_np - corner, axis=1))]  # the nearest particle's own displacement
+    inner = s.u.to_numpy()[s.nearest_particle("plate", corner)]  # that particle's own displacement
     assert np.abs(got - exact).max() < 1e-12
     assert np.abs(inner - exact).max() > 1e-3  # the particle 2 mm inside on each axis
 
@@ -276,9 +276,9 @@ def test_the_baffle_scenes_obstacle_bends_like_a_beam_at_the_scenes_solid_spacin
 
 
 def test_the_gate_carries_the_mass_of_its_box_whatever_its_lattice_leaves_out(scene_path):
-    """The 79 x 5 mm gate on a 2 mm lattice is 2 x 39 particles (3.12e-4 m^2 against the box's 3.95e-4):
-    the body's momentum at a uniform velocity is density x box area x v, the gate's real mass, not
-    density x solid_dx^2 per particle (79 % of it)."""
+    """The 79 x 5 mm gate on a 2 mm lattice is 2 x 39 particles (3.12e-4 m^2 against the box's 3.95e-4).
+    The body's particles carry the box's mass, shared equally: its momentum at a uniform velocity is
+    density x box area x v, the gate's real mass, not density x solid_dx^2 per particle (79 % of it)."""
     v = np.array([0.3, -0.2])
     sim = Simulation.from_scene(scene_path("dam_break_elastic_gate"), render=False, overrides={
         "fluids": {}, "walls": {}, "probes": {}, "time.end": 0.01, "resolution.solid_dx": 0.002,
@@ -287,5 +287,5 @@ def test_the_gate_carries_the_mass_of_its_box_whatever_its_lattice_leaves_out(sc
     box_mass = 1100.0 * 0.005 * 0.079
     n_body = int((s._clamped_np == 0).sum())
     assert n_body == 78
-    assert abs(1100.0 * 0.002 ** 2 * n_body / box_mass - 0.79) < 0.005
     assert np.allclose(s.momentum(), box_mass * v, rtol=1e-12)
+    assert abs(1100.0 * 0.002 ** 2 * n_body / box_mass - 0.79) < 0.005
