@@ -130,10 +130,13 @@ class Coupling:
 
     @ti.func
     def _pair_load(self, i, j, acc: ti.template()):
+        # one fluid-solid pair's term of eq. [47], V_j (p_i + p_j) grad W_ij (solid-solid and fluid-fluid: none)
         ps = self.ps
         rab = ps.xs[i] - ps.xs[j]
-        if ps.near(i, j, rab.norm_sqr()) and ps.kind[j] == Kind.FLUID:
-            acc += ps.volume(j) * (ps.p[i] + ps.p[j]) * grad_w(rab, ps.h)  # eq. [47]
+        if ps.near(i, j, rab.norm_sqr()):
+            ki, kj = ps.kind[i], ps.kind[j]
+            if (ki == Kind.SOLID and kj == Kind.FLUID) or (ki == Kind.FLUID and kj == Kind.SOLID):
+                acc += ps.volume(j) * (ps.p[i] + ps.p[j]) * grad_w(rab, ps.h)
 
     @ti.kernel
     def load(self):
@@ -150,15 +153,6 @@ class Coupling:
                     a = ti.Vector.zero(float, 2)
                 s.f_fluid[k] = self.omega * a + (1.0 - self.omega) * s.f_fluid[k]
 
-    @ti.func
-    def _pair_cross(self, i, j, acc: ti.template()):
-        ps = self.ps
-        rab = ps.xs[i] - ps.xs[j]
-        if ps.near(i, j, rab.norm_sqr()):
-            ki, kj = ps.kind[i], ps.kind[j]
-            if (ki == Kind.SOLID and kj == Kind.FLUID) or (ki == Kind.FLUID and kj == Kind.SOLID):
-                acc += ps.volume(j) * (ps.p[i] + ps.p[j]) * grad_w(rab, ps.h)
-
     @ti.kernel
     def _exchange(self):
         ps = self.ps
@@ -167,7 +161,7 @@ class Coupling:
         for i in range(ps.n):
             if ps.kind[i] == Kind.SOLID or ps.kind[i] == Kind.FLUID:
                 acc = ti.Vector.zero(float, 2)
-                ps.grid.for_each_neighbor(i, ps.xs[i], self._pair_cross, acc)
+                ps.grid.for_each_neighbor(i, ps.xs[i], self._pair_load, acc)
                 force = -ps.volume(i) * acc  # m_a * (-(1/rho_a) acc) with m_a = rho_a V_a
                 if ps.kind[i] == Kind.SOLID:
                     self.net[0] += force
