@@ -190,6 +190,22 @@ def cmd_bench(args):
     return 0 if rows and all(r.get("status") == "ok" for r in rows) else 3
 
 
+def cmd_validate(args):
+    from .validate import run_validation
+    try:
+        rep = run_validation(out=args.out, quick=args.quick, jobs=args.jobs, names=args.benchmark or None,
+                             precision=args.precision or "f64", log=lambda m: print(m, file=sys.stderr))
+    except (ValueError, FileNotFoundError) as e:
+        print(f"taichi-fsi: validate: {e}", file=sys.stderr)
+        return 2
+    checks = [c for r in rep["benchmarks"] for c in r["checks"] if c["bounded"]]
+    npass = sum(c["status"] == "pass" for c in checks)
+    print(f"validate: {len(rep['benchmarks'])} benchmarks, {npass} of {len(checks)} bounded checks pass -> "
+          f"{args.out}/validation.md", file=sys.stderr)
+    # a benchmark that gave no summary at all is a failure; bounds that fall short are the report's result
+    return 3 if any(r["status"] == "error" for r in rep["benchmarks"]) else 0
+
+
 def cmd_playground(args):
     cfg, raw = _load(args)
     import taichi_fsi
@@ -250,6 +266,14 @@ def build_parser():
     p.add_argument("--scene", action="append", help="only this benchmark scene (repeatable)")
     p.add_argument("--quick", action="store_true", help="a subset that runs in a few minutes")
     p.set_defaults(fn=cmd_bench)
+    p = sub.add_parser("validate", help="every benchmark scene against its references and bounds "
+                                         "(validation.md, validation.json, figures)")
+    p.add_argument("--out", default="renders/validation")
+    p.add_argument("--quick", action="store_true", help="coarse, short versions of the scenes (a few minutes)")
+    p.add_argument("--jobs", type=int, default=1, help="runs at a time, each its own process")
+    p.add_argument("--benchmark", action="append", help="only this benchmark (repeatable)")
+    p.add_argument("--precision", choices=("f32", "f64"), default=None, help="precision of the runs (default f64)")
+    p.set_defaults(fn=cmd_validate)
     p = sub.add_parser("playground", help="interactive window: sliders, restart, pause (needs a display)")
     _add_scene_args(p)
     _add_ti_args(p)

@@ -1,0 +1,248 @@
+"""``taichi-fsi validate``: every benchmark scene against its references and the project's bounds.
+
+Each benchmark runs its shipped scene as its own process (``python -m taichi_fsi run``, as ``bench`` does),
+``--jobs N`` of them at a time. From each run's ``summary.json`` the report takes the benchmark's metrics,
+checks each against the bound the project holds itself to (``BENCHMARKS`` below), and writes into the
+output folder (default ``renders/validation/``):
+
+- ``validation.md``: one table per benchmark (metric, value, bound, pass / falls short) and a summary
+  table with the wall time and the PCG iterations per step; the commit, the machine and the precision;
+- ``validation.json``: the same as data, with each run's full metrics;
+- ``figures/``: the runs' figure mirrors (the paper's figures), ``<benchmark>__<figure>.png``;
+- ``runs/<benchmark>/``: the run folders themselves.
+
+``--quick`` runs coarse, shorter versions of the same scenes (a few minutes in all): its statuses show
+that the pipeline works and where a coarse run stands, not whether the method meets its bounds; the
+full run (the scenes as shipped) is the reference. ``--out docs`` writes the committed report that the
+README links.
+"""
+import json
+import math
+import os
+import platform
+import shutil
+import subprocess
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Optional, Tuple
+
+from . import bench
+
+
+@dataclass(frozen=True)
+class Bound:
+    """One metric against its bound: lo <= value <= hi (``absolute``: |value| <= hi); neither: shown only."""
+    metric: str
+    what: str
+    hi: Optional[float] = None
+    lo: Optional[float] = None
+    absolute: bool = False
+    scale: float = 1.0  # display factor (100: per cent, 1000: mm)
+    unit: str = ""
+
+    @property
+    def bounded(self):
+        return self.hi is not None or self.lo is not None
+
+    def judge(self, metrics):
+        v = metrics.get(self.metric)
+        if not self.bounded:
+            return v, "shown"
+        if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
+            return v, "no value"
+        x = abs(v) if self.absolute else v
+        ok = (self.hi is None or x <= self.hi) and (self.lo is None or x >= self.lo)
+        return v, "pass" if ok else "falls short"
+
+    def text(self):
+        s = self.scale
+        if not self.bounded:
+            return "(shown, no bound)"
+        if self.lo is not None and self.hi is not None:
+            return f"{self.lo * s:g} to {self.hi * s:g}{self.unit}"
+        if self.absolute:
+            return f"within ±{self.hi * s:g}{self.unit}"
+        return f"<= {self.hi * s:g}{self.unit}" if self.hi is not None else f">= {self.lo * s:g}{self.unit}"
+
+
+@dataclass(frozen=True)
+class Benchmark:
+    name: str
+    scene: str
+    reference: str
+    bounds: Tuple[Bound, ...]
+    overrides: Tuple[str, ...] = ()
+    quick: Tuple[str, ...] = ()  # overrides of the --quick run (coarse resolution)
+    quick_end: Optional[float] = None
+    note: str = ""
+
+
+PCT, MM = 100.0, 1000.0
+GATE_BOUNDS = (Bound("max_ux_error", "gate tip: peak horizontal displacement against the experiment's 46.4 mm",
+                     hi=0.15, absolute=True, scale=PCT, unit=" %"),
+               Bound("ux_rms_error", "gate tip: ux RMS against the experiment", hi=0.011, scale=MM, unit=" mm"),
+               Bound("uy_rms_error", "gate tip: uy RMS against the experiment", scale=MM, unit=" mm"))
+GATE_QUICK = ("resolution.dx=0.004", "resolution.solid_dx=0.0025")
+
+BENCHMARKS = (
+    Benchmark("oscillating_plate", "oscillating_plate", "thin-plate theory (paper Table 1)",
+              (Bound("period_error", "period against thin-plate theory", hi=0.025, absolute=True, scale=PCT, unit=" %"),
+               Bound("amplitude_error", "first amplitude against theory", hi=0.035, absolute=True, scale=PCT, unit=" %"),
+               Bound("energy_drift", "total energy drift", hi=0.05, absolute=True, scale=PCT, unit=" %")),
+              quick=("resolution.dx=0.004", "solids.plate.clamp.box.min=[-0.012,-0.01]"), quick_end=0.6),
+    Benchmark("hydrostatic", "hydrostatic", "rho g depth (still water)",
+              (Bound("p_bottom_error", "bottom pressure against rho g depth after the run", hi=0.02, absolute=True,
+                     scale=PCT, unit=" %"),
+               Bound("max_speed_run_over_sqrt_gH", "largest fluid speed over the run, over sqrt(g depth)", hi=0.01,
+                     scale=PCT, unit=" %"),
+               Bound("particles_lost", "particles lost", hi=0)),
+              quick=("resolution.dx=0.02",), quick_end=1.0),
+    Benchmark("dam_break", "dam_break", "Koshizuka & Oka 1996 MPS (the same instantaneous release); "
+              "the experiments (Martin & Moyce 1952, Koshizuka & Oka 1996) in the figure",
+              (Bound("front_rms_error_koshizuka_oka1996_front_mps_numerical", "surge front against Koshizuka & Oka's MPS",
+                     hi=0.03, scale=PCT, unit=" %"),
+               Bound("front_rms_error", "surge front against the experiment (gate-released: lags the release)",
+                     scale=PCT, unit=" %")),
+              quick=("resolution.dx=0.0073",), quick_end=0.3),
+    Benchmark("dam_break_lobovsky", "dam_break_lobovsky", "Lobovsky et al. 2014 (experiment)",
+              tuple(Bound(f"impact_T_error_{p}", f"first impact at sensor {p[1]}, t sqrt(g/H) against the experiment",
+                          hi=0.1, absolute=True) for p in ("p1",))
+              + tuple(Bound(f"level_error_{p}", f"quasi-static level at sensor {p[1]} against the experiment (3D)",
+                            scale=PCT, unit=" %") for p in ("p1", "p2", "p3", "p4")),
+              quick=("resolution.dx=0.02",), quick_end=0.8,
+              note="The 2D model lies 40-50 % over the 3D experiment's levels at sensors 1-3: the levels are "
+                   "shown against the experiment, without a bound."),
+    Benchmark("elastic_gate", "dam_break_elastic_gate", "Antoci et al. 2007 (experiment; published SPH curves)",
+              GATE_BOUNDS, quick=GATE_QUICK, quick_end=0.15),
+    Benchmark("elastic_gate_E10", "dam_break_elastic_gate", "as the gate, E = 10 MPa (the modulus other codes use)",
+              GATE_BOUNDS, overrides=("solids.gate.material.youngs_modulus=10.0e6",),
+              quick=GATE_QUICK, quick_end=0.15),
+    Benchmark("elastic_gate_E7.8", "dam_break_elastic_gate", "as the gate, E = 7.8 MPa (the modulus other codes use)",
+              GATE_BOUNDS, overrides=("solids.gate.material.youngs_modulus=7.8e6",),
+              quick=GATE_QUICK, quick_end=0.15),
+    Benchmark("elastic_baffle", "elastic_baffle", "published spread of the first peak (Walhorn 2005, Idelsohn 2008, ...)",
+              (Bound("max_ux", "obstacle tip: first peak displacement", lo=0.041, hi=0.049, scale=MM, unit=" mm"),
+               Bound("t_max_ux", "time of that peak", lo=0.22, hi=0.26, unit=" s")),
+              quick=("resolution.dx=0.006", "resolution.solid_dx=0.003"), quick_end=0.3),
+)
+
+OUTPUT_OFF = ("output.frames=false", "output.video=false")  # figure mirrors and snapshots stay
+
+
+def _commit():
+    root = Path(__file__).resolve().parents[1]
+    try:
+        out = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"], capture_output=True,
+                             text=True, timeout=10)
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+        return (out.stdout.strip() or "unknown") + (" (uncommitted changes)" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def machine(precision):
+    return {"cores": os.cpu_count(), "arch": platform.machine(), "system": platform.system(),
+            "python": platform.python_version(), "precision": precision}
+
+
+def run_one(b: Benchmark, out: Path, quick: bool, precision: str):
+    folder = out / "runs" / b.name
+    if folder.exists():
+        shutil.rmtree(folder)
+    over = list(b.overrides) + list(OUTPUT_OFF) + (list(b.quick) if quick else [])
+    t0 = time.perf_counter()
+    s, err = bench.run_scene_process(b.scene, over, folder, end=b.quick_end if quick else None, precision=precision)
+    wall = time.perf_counter() - t0
+    row = {"name": b.name, "scene": b.scene, "reference": b.reference, "overrides": over, "note": b.note,
+           "process_s": wall, "status": "error", "message": err or "no summary", "checks": []}
+    if s is None:
+        return row
+    m = s.get("metrics", {})
+    row.update({"status": s.get("status"), "message": s.get("message", ""), "sim_time": s.get("sim_time"),
+                "wall_time_s": s.get("wall_time_s"), "compile_s": s.get("timers_s", {}).get("first_step"),
+                "steps": s.get("steps"), "pcg_mean_iters": s.get("pcg", {}).get("mean_iters"),
+                "particles": s.get("particles"), "dx": s.get("dx"), "metrics": m})
+    for bd in b.bounds:
+        v, st = bd.judge(m)
+        if s.get("status") != "ok" and bd.bounded:
+            st = "not run through"
+        row["checks"].append({"metric": bd.metric, "what": bd.what, "value": v, "bound": bd.text(),
+                              "scale": bd.scale, "unit": bd.unit, "status": st, "bounded": bd.bounded})
+    figs = out / "figures"
+    figs.mkdir(parents=True, exist_ok=True)
+    row["figures"] = []
+    for rel in s.get("figures", []):
+        src = folder / rel
+        if src.is_file():
+            dst = figs / f"{b.name}__{src.name}"
+            shutil.copyfile(src, dst)
+            row["figures"].append(str(dst.relative_to(out)))
+    return row
+
+
+def run_validation(out=None, quick=False, jobs=1, names=None, precision="f64", log=print):
+    out = Path(out or "renders/validation")
+    chosen = [b for b in BENCHMARKS if names is None or b.name in names]
+    unknown = set(names or ()) - {b.name for b in BENCHMARKS}
+    if unknown:
+        raise ValueError(f"unknown benchmark {sorted(unknown)} (known: {', '.join(b.name for b in BENCHMARKS)})")
+    for b in chosen:
+        bench.scene_file(b.scene)  # every scene found before the first run starts
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+
+    def one(b):
+        r = run_one(b, out, quick, precision)
+        log(f"  {b.name}: {r['status']} in {r['process_s']:.0f} s; "
+            + ", ".join(f"{c['metric']} {c['status']}" for c in r["checks"]))
+        return r
+
+    with ThreadPoolExecutor(max_workers=max(1, int(jobs))) as ex:
+        rows = list(ex.map(one, chosen))
+    report = {"quick": bool(quick), "commit": _commit(), "machine": machine(precision), "jobs": int(jobs),
+              "date": time.strftime("%Y-%m-%d"), "total_s": time.perf_counter() - t0, "benchmarks": rows}
+    from .output import atomic_write_text
+    atomic_write_text(out / "validation.json", json.dumps(report, indent=1, default=str))
+    atomic_write_text(out / "validation.md", markdown(report))
+    return report
+
+
+def _fmt(v, scale=1.0, unit=""):
+    if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v):
+        return f"{v * scale:.4g}{unit}"
+    return "n/a" if v is None else str(v)
+
+
+def markdown(report):
+    m = report["machine"]
+    kind = "quick (coarse, short runs: a check of the pipeline, not of the bounds)" if report["quick"] else "full"
+    lines = ["# Validation", "",
+             f"`taichi-fsi validate{' --quick' if report['quick'] else ''}`: {kind}. Commit {report['commit']}, "
+             f"{report['date']}; {m['cores']} cores {m['arch']}, {m['precision']}, {report['jobs']} run(s) at a time, "
+             f"{report['total_s']:.0f} s in all.", "",
+             "| benchmark | status | checks passed | wall time | compile | steps | PCG it/step |",
+             "|---|---|---|---|---|---|---|"]
+    for r in report["benchmarks"]:
+        bounded = [c for c in r["checks"] if c["bounded"]]
+        npass = sum(c["status"] == "pass" for c in bounded)
+        lines.append(f"| [{r['name']}](#{r['name'].replace('.', '')}) | {r['status']} | {npass} / {len(bounded)} | "
+                     f"{_fmt(r.get('wall_time_s'), unit=' s')} | {_fmt(r.get('compile_s'), unit=' s')} | "
+                     f"{r.get('steps', 'n/a')} | {_fmt(r.get('pcg_mean_iters')) if r.get('pcg_mean_iters') else '-'} |")
+    for r in report["benchmarks"]:
+        lines += ["", f"## {r['name']}", "",
+                  f"`scenes/{r['scene']}.yaml`" + (f" with `--set {' --set '.join(r['overrides'])}`" if r["overrides"] else "")
+                  + f"; reference: {r['reference']}.", ""]
+        if r["status"] != "ok":
+            lines += [f"Run status **{r['status']}**: {r.get('message', '')}", ""]
+        lines += ["| metric | value | bound | status |", "|---|---|---|---|"]
+        for c in r["checks"]:
+            st = c["status"] if c["bounded"] else "-"
+            lines.append(f"| {c['what']} (`{c['metric']}`) | {_fmt(c['value'], c['scale'], c['unit'])} | {c['bound']} | {st} |")
+        if r.get("note"):
+            lines += ["", r["note"]]
+        for f in r.get("figures", []):
+            lines += ["", f"![{Path(f).stem}]({f})"]
+    return "\n".join(lines) + "\n"
