@@ -106,14 +106,20 @@ BENCHMARKS = (
                Bound("front_rms_error", "surge front against the experiment (gate-released: lags the release)",
                      scale=PCT, unit=" %")),
               quick=("resolution.dx=0.0073",), quick_end=0.3),
-    Benchmark("dam_break_lobovsky", "dam_break_lobovsky", "Lobovsky et al. 2014 (experiment)",
-              tuple(Bound(f"impact_T_error_{p}", f"first impact at sensor {p[1]}, t sqrt(g/H) against the experiment",
-                          hi=0.1, absolute=True) for p in ("p1",))
-              + tuple(Bound(f"level_error_{p}", f"quasi-static level at sensor {p[1]} against the experiment (3D)",
+    Benchmark("dam_break_lobovsky", "dam_break_lobovsky",
+              "De Courcy et al. 2024, 2D incompressible delta-SPH at H/dx = 400 (the converged 2D solution); "
+              "Lobovsky et al. 2014 (the 3D experiment)",
+              (Bound("impact_T_error_p1", "first impact at sensor 1, t sqrt(g/H), against the experiment's 2.44",
+                     hi=0.1, absolute=True),)
+              + tuple(Bound(f"level_error_2d_{p}", f"quasi-static level at sensor {p[1]} against the 2D solution",
+                            hi=0.10, absolute=True, scale=PCT, unit=" %") for p in ("p1", "p2", "p3", "p4"))
+              + tuple(Bound(f"noise_{p}", f"pressure noise at sensor {p[1]} (p / rho g H)", hi=0.063)
+                      for p in ("p1", "p2", "p3"))
+              + tuple(Bound(f"level_error_{p}", f"quasi-static level at sensor {p[1]} against the 3D experiment",
                             scale=PCT, unit=" %") for p in ("p1", "p2", "p3", "p4")),
-              quick=("resolution.dx=0.02",), quick_end=0.8,
-              note="The 2D model lies 40-50 % over the 3D experiment's levels at sensors 1-3: the levels are "
-                   "shown against the experiment, without a bound."),
+              quick=("resolution.dx=0.02",), quick_end=1.1,
+              note="The 2D model lies 40-50 % over the 3D experiment's quasi-static levels at sensors 1-3: the "
+                   "levels are bounded against the converged 2D solution and shown against the experiment."),
     Benchmark("elastic_gate", "dam_break_elastic_gate", "Antoci et al. 2007 (experiment; published SPH curves)",
               GATE_BOUNDS, quick=GATE_QUICK, quick_end=0.15),
     Benchmark("elastic_gate_E10", "dam_break_elastic_gate", "as the gate, E = 10 MPa (the modulus other codes use)",

@@ -79,3 +79,18 @@ def test_every_benchmark_scene_is_validated_and_every_bound_names_a_metric_its_b
         for bd in b.bounds:
             stem = bd.metric.rsplit("_p", 1)[0] if bd.metric[-1].isdigit() else bd.metric
             assert stem.split("_koshizuka")[0] in src, (b.name, bd.metric)
+
+
+def test_the_lobovsky_noise_metric_and_the_2d_reference_levels():
+    """noise_p<k>: the RMS about a running mean of width 0.25 in t sqrt(g/H): a fast oscillation of amplitude a
+    on a slow ramp reads a / sqrt(2), the ramp alone ~0; the shipped 2D solution (De Courcy et al. 2024) reads
+    its published quasi-static levels 0.932 / 0.876 / 0.789 / 0.399 rho g H over 3.5-5.5 and noise 0.013-0.022."""
+    import numpy as np
+    from taichi_fsi.benchmarks.dam_break_lobovsky import LEVEL_WINDOW, noise, ref_2d, window_mean
+    T = np.linspace(0.0, 7.0, 70001)
+    ramp = 0.5 + 0.05 * T
+    assert noise(T, ramp) < 1e-12
+    assert abs(noise(T, ramp + 0.1 * np.sin(2 * np.pi * T / 0.01)) - 0.1 / np.sqrt(2)) < 1e-3
+    levels = [window_mean(*ref_2d(k), LEVEL_WINDOW) for k in (1, 2, 3, 4)]
+    np.testing.assert_allclose(levels, [0.932, 0.876, 0.789, 0.399], atol=5e-4)
+    assert all(0.013 < noise(*ref_2d(k)) < 0.022 for k in (1, 2, 3, 4))

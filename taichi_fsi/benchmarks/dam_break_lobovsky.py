@@ -8,7 +8,12 @@ Metrics, per sensor k where data exist:
 - ``impact_T_p<k>``: first T where p / (rho g H) exceeds ``IMPACT_LEVEL``; ``impact_T_ref_p<k>`` the
   same on the measurement, ``impact_T_error_p<k>`` their difference (target |.| < 0.1 at sensor 1);
 - ``level_p<k>``: mean over T in ``LEVEL_WINDOW`` (the quasi-static level after the impact),
-  ``level_ref_p<k>``, ``level_error_p<k>`` relative (target < 15 % at sensor 1).
+  ``level_ref_p<k>``, ``level_error_p<k>`` relative to the (3D) experiment;
+- ``level_2d_p<k>``, ``level_error_2d_p<k>``: the same against the converged 2D solution, De Courcy et al.
+  2024's incompressible delta-SPH at H/dx = 400 (``decourcy2024_dsph_pressure_P<k>_trixi.csv``): the 2D
+  model itself lies 40-50 % over the 3D experiment at sensors 1-3, so a 2D code is judged against this;
+- ``noise_p<k>``: the RMS of the signal about its own running mean over T = ``NOISE_WIDTH`` within
+  ``LEVEL_WINDOW`` (the experiment's own is 0.010-0.024, De Courcy's 0.014-0.022).
 
 Water levels (wave gauges H1..H4 at x = 0.3, 0.865, 1.114, 1.3625 m from the left wall, Lobovsky's
 Fig. 16; probes of kind ``water_level`` named ``H1``..``H4``), h / H against T: ``water_level_rms_H<k>``,
@@ -27,6 +32,7 @@ LEVEL_WINDOW = (3.5, 5.5)
 FOLDER = "dam_break_2d"
 GAUGES = ("H1", "H2", "H3", "H4")
 LEVEL_RMS_T_MAX = 5.5
+NOISE_WIDTH = 0.25
 
 
 def level_ref(name):
@@ -45,6 +51,26 @@ def refs(k):
             T, p = load(f"{FOLDER}/{name}").xy()
             out["raw (one repetition)" if name.endswith("tnlsph.csv") else "digitised"] = (T, p)
     return out
+
+
+def ref_2d(k):
+    """(T, p) of De Courcy et al. 2024's 2D solution at sensor k, or None."""
+    name = f"decourcy2024_dsph_pressure_P{k}_trixi.csv"
+    return load(f"{FOLDER}/{name}").xy() if name in listing(FOLDER) else None
+
+
+def noise(T, p, w=LEVEL_WINDOW, width=NOISE_WIDTH):
+    """RMS of p about its centred running mean of width ``width`` (in T), over T in w."""
+    m = (T >= w[0] - 0.5 * width) & (T <= w[1] + 0.5 * width)
+    T, p = np.asarray(T)[m], np.asarray(p)[m]
+    if len(T) < 3:
+        return float("nan")
+    cs = np.concatenate([[0.0], np.cumsum(p)])
+    lo = np.searchsorted(T, T - 0.5 * width, side="left")
+    hi = np.searchsorted(T, T + 0.5 * width, side="right")
+    inside = (T >= w[0]) & (T <= w[1])
+    d = p[inside] - ((cs[hi] - cs[lo]) / (hi - lo))[inside]
+    return float(np.sqrt(np.mean(d ** 2))) if len(d) else float("nan")
 
 
 def scales(cfg):
@@ -81,6 +107,11 @@ def metrics(cfg, probes, sim):
         out[f"impact_T_{name}"] = first_crossing(T, p, IMPACT_LEVEL)
         out[f"level_{name}"] = window_mean(T, p, LEVEL_WINDOW)
         out[f"peak_{name}"] = float(np.max(p))
+        out[f"noise_{name}"] = noise(T, p)
+        r2 = ref_2d(k)
+        if r2 is not None:
+            out[f"level_2d_{name}"] = window_mean(*r2, LEVEL_WINDOW)
+            out[f"level_error_2d_{name}"] = (out[f"level_{name}"] - out[f"level_2d_{name}"]) / out[f"level_2d_{name}"]
         if ref is not None:
             Tr, pr = ref
             out[f"impact_T_ref_{name}"] = first_crossing(Tr, pr, IMPACT_LEVEL)
@@ -129,6 +160,9 @@ def figures(run_dir, cfg, probes, sim, summary):
                 ax.plot(Tr, pr, "-", color="0.6", lw=0.6, label=f"Lobovsky 2014 {label}")
             else:
                 ax.plot(Tr, pr, "k.", ms=3, label=f"Lobovsky 2014 {label}")
+        r2 = ref_2d(SENSORS[name])
+        if r2 is not None:
+            ax.plot(*r2, "b-", lw=0.9, label="De Courcy et al. 2024, 2D (H/dx = 400)")
         T, p = nondim(cfg, probes, name)
         ax.plot(T, p, "r-", lw=1.4, label="ISPH")
         ax.axvspan(*LEVEL_WINDOW, color="y", alpha=0.15)
