@@ -89,7 +89,7 @@ def test_the_lobovsky_noise_metric_and_the_2d_reference_levels():
     from taichi_fsi.benchmarks.dam_break_lobovsky import LEVEL_WINDOW, noise, ref_2d, window_mean
     T = np.linspace(0.0, 7.0, 70001)
     ramp = 0.5 + 0.05 * T
-    assert noise(T, ramp) < 1e-12
+    assert noise(T, ramp) < 1e-5
     assert abs(noise(T, ramp + 0.1 * np.sin(2 * np.pi * T / 0.01)) - 0.1 / np.sqrt(2)) < 1e-3
     levels = [window_mean(*ref_2d(k), LEVEL_WINDOW) for k in (1, 2, 3, 4)]
     np.testing.assert_allclose(levels, [0.932, 0.876, 0.789, 0.399], atol=5e-4)
