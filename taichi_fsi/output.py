@@ -2,7 +2,8 @@
 particle-state layout they hold (``flatten_state`` / ``unflatten_state``).
 
 Every file is written to a temporary name in the same folder and renamed into place, so a crash
-never leaves a half-written file. Only this module and the renderer write into a run folder.
+never leaves a half-written file. Only this module, ``vtk_output`` (through it) and the renderer
+write into a run folder.
 """
 import json
 import os
@@ -21,19 +22,28 @@ def _umask():
 _MODE = 0o666 & ~_umask()
 
 
-def atomic_write_bytes(path, data: bytes):
+def atomic_write_with(path, write):
+    """Write PATH through ``write(tmp)``, a callable that writes a file under the name it is given (for
+    libraries that only write to a file name), then rename it into place."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
     try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
+        write(tmp)
         os.chmod(tmp, _MODE)  # mkstemp makes 0600; give the file the usual permissions
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def atomic_write_bytes(path, data: bytes):
+    def write(tmp):
+        with open(tmp, "wb") as f:
+            f.write(data)
+    atomic_write_with(path, write)
 
 
 def atomic_write_text(path, text: str):
