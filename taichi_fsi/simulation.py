@@ -110,6 +110,7 @@ class Simulation:
         self._frame_index = 0
         self._next_frame_t = 0.0
         self.renderer = None
+        self._vtk = None  # vtk_output.VtkSeries, made at the first frame it writes (output.vtk)
 
     @classmethod
     def resume(cls, run_dir, **kwargs):
@@ -293,14 +294,22 @@ class Simulation:
     def _output(self, force=False):
         cfg = self.cfg
         if self.t + 1e-12 >= self._next_frame_t or force:
-            self._last_good = (self.t, self.steps, self.particles())
+            parts = self.particles()
+            self._last_good = (self.t, self.steps, parts)
             if self.renderer is not None:
                 t0 = time.perf_counter()
                 self.renderer.frame(self, self._frame_index)
                 self.timers["render"] += time.perf_counter() - t0
             if self.out_dir is not None and cfg.output.states:
-                io.write_npz(self.out_dir / "states" / f"{self._frame_index:05d}.npz",
-                             io.flatten_state(self.particles(), self.t))
+                io.write_npz(self.out_dir / "states" / f"{self._frame_index:05d}.npz", io.flatten_state(parts, self.t))
+            if self.out_dir is not None and cfg.output.vtk:
+                t0 = time.perf_counter()
+                if self._vtk is None:  # a resumed run keeps the series' frames under its first
+                    from .vtk_output import VtkSeries
+                    self._vtk = VtkSeries(self.out_dir / "vtk", self.solid.names if self.solid else (),
+                                          first_frame=self._frame_index)
+                self._vtk.write(self._frame_index, self.t, parts)
+                self.timers["vtk"] += time.perf_counter() - t0
             self._frame_index += 1
             self._next_frame_t = self._frame_index * cfg.output.every
         if self.renderer is not None:

@@ -57,6 +57,9 @@ class OutputConfig:
     frames: bool = opt(True, "write frames/NNNNN.png")
     video: bool = opt(True, "assemble video.mp4 while the run goes")
     states: bool = opt(False, "write states/NNNNN.npz (particle snapshots, for `taichi-fsi render`)")
+    vtk: bool = opt(False, "write vtk/NNNNN.vtm per frame (blocks fluid, wall and one per solid body: point clouds "
+                    "carrying every particle field) and vtk/particles.vtm.series; open the series in ParaView (File > "
+                    "Open) to get the run as one time-dependent dataset (taichi_fsi/vtk_output.py)")
     snapshots: List[float] = opt([], "times of named snapshot PNGs (snapshots/t_<time>.png)", "s")
     field: str = opt("auto", "colour field of frames", choices=RENDER_FIELDS)
     fps: int = opt(25, "video frame rate", "1/s", at_least_one)
