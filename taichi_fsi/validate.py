@@ -80,7 +80,8 @@ class Benchmark:
 
 
 PCT, MM = 100.0, 1000.0
-GATE_BOUNDS = (Bound("max_ux_error", "gate tip: peak horizontal displacement against the experiment's 46.4 mm",
+GATE_BOUNDS = (Bound("max_ux", "gate tip: peak horizontal displacement", scale=MM, unit=" mm"),
+               Bound("max_ux_error", "gate tip: peak horizontal displacement against the experiment's 46.4 mm",
                      hi=0.15, absolute=True, scale=PCT, unit=" %"),
                Bound("ux_rms_error", "gate tip: ux RMS against the experiment", hi=0.011, scale=MM, unit=" mm"),
                Bound("uy_rms_error", "gate tip: uy RMS against the experiment", scale=MM, unit=" mm"))
@@ -218,7 +219,7 @@ def run_validation(out=None, quick=False, jobs=1, names=None, precision="f64", l
 
 def _fmt(v, scale=1.0, unit=""):
     if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v):
-        return f"{v * scale:.4g}{unit}"
+        return f"{v * scale:.5g}{unit}"
     return "n/a" if v is None else str(v)
 
 
