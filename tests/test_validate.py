@@ -42,7 +42,7 @@ def test_the_report_carries_each_runs_metrics_and_judges_them_by_the_bounds(plat
     on_disk = json.loads((tmp_path / "validation.json").read_text())
     assert on_disk["benchmarks"][0]["checks"] == json.loads(json.dumps(row["checks"]))
     md = (tmp_path / "validation.md").read_text()
-    assert f"{100 * m['period_error']:.4g} %" in md and "--quick" in md and on_disk["commit"] in md
+    assert f"{100 * m['period_error']:.5g} %" in md and "--quick" in md and on_disk["commit"] in md
 
 
 def test_a_bound_that_falls_short_and_a_run_without_summary_are_reported(plate_summary, tmp_path, monkeypatch):
