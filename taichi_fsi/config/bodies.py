@@ -54,12 +54,10 @@ class Resolution:
     dx: float = req("initial particle spacing", "m", positive)
     h_factor: float = opt(1.2, "smoothing length h = h_factor * dx (METHOD.md section 1: 1.2)", "", positive)
     h: Optional[float] = opt(None, "smoothing length; overrides h_factor when set", "m", positive)
-    solid_dx: Optional[float] = opt(None, "particle spacing of the solid bodies (default: dx). A thin body needs 4 or more "
-                                    "particles through its thickness to bend like a plate (2 rows are 16 % soft or 22 % "
-                                    "stiff in period, docs/fluid.md); a finer solid than fluid keeps the fluid cheap. The "
-                                    "solid's smoothing length scales with it; in the fluid's pressure solve each solid "
-                                    "particle counts with its own volume solid_dx^2. Not coarser than dx when there is fluid",
-                                    "m", positive)
+    solid_dx: Optional[float] = opt(None, "particle spacing of the solid bodies (default: dx; not coarser than dx when "
+                                    "there is fluid): the solid's smoothing length scales with it, and in the fluid's "
+                                    "pressure solve each solid particle counts with its own volume solid_dx^2. A thin body "
+                                    "needs 4 or more particles through its thickness to bend like a plate", "m", positive)
 
 
 @dataclass(frozen=True)
@@ -68,11 +66,10 @@ class TimeConfig:
     cfl: float = opt(0.2, "fluid Courant number Cr in dt_F = Cr h / U_max", "", cfl_range)
     viscous_cfl: float = opt(0.125, "viscous limit dt <= viscous_cfl h^2 / nu", "", cfl_range)
     force_cfl: float = opt(0.25, "acceleration limit dt <= force_cfl sqrt(h / a_max), a_max the largest fluid "
-                           "velocity change per unit time of the last step (Monaghan's force condition; at an impact "
-                           "the pressure impulse otherwise carries a particle past the wall guard in one step; 0: off)",
+                           "velocity change per unit time of the last step (Monaghan's force condition; 0: off)",
                            "", nonnegative)
     dt: Optional[float] = opt(None, "fixed fluid time step (tests and studies); unset: from the CFL and viscous limits", "s", positive)
-    dt_max: Optional[float] = opt(None, "upper bound on the adaptive fluid step (unset: none; the CFL step already uses U_max >= the free-fall speed sqrt(2 g H))", "s", positive)
+    dt_max: Optional[float] = opt(None, "upper bound on the adaptive fluid step (unset: none)", "s", positive)
 
 
 @dataclass(frozen=True)
@@ -83,9 +80,8 @@ class FluidBlock:
     initial_pressure: str = opt("hydrostatic", "initial pressure: hydrostatic (rho g depth below the block top) or zero",
                                 choices=("hydrostatic", "zero"))
     jitter: float = opt(0.0, "a disordered start: each particle moved by a uniform random amount in [-jitter, jitter] dx "
-                        "on each axis (seeded by jitter_seed; below 0.5 each particle stays inside its own lattice "
-                        "cell). 0 keeps the lattice. For the shifting ablation: on an undisturbed lattice "
-                        "there is nothing for shifting to repair (docs/shifting.md)", "dx", jitter_range)
+                        "on each axis, seeded by jitter_seed (each particle stays inside its own lattice cell; 0 keeps "
+                        "the lattice)", "dx", jitter_range)
     jitter_seed: int = opt(0, "seed of the jitter's random generator (the same seed, the same start)")
 
 
@@ -106,8 +102,8 @@ class Material:
     bulk_modulus: Optional[float] = opt(None, "bulk modulus K; E = 3 K (1 - 2 nu)", "Pa", positive)
     model: str = opt("hooke_almansi", "hooke_almansi: Cauchy stress by Hooke's law on the Euler-Almansi strain "
                      "(METHOD.md 4, eqs. [35-39]); saint_venant_kirchhoff: second Piola-Kirchhoff stress by Hooke's "
-                     "law on the Green-Lagrange strain (hyperelastic: the same law to first order in the strain, "
-                     "with an exact stored energy)", choices=("hooke_almansi", "saint_venant_kirchhoff"))
+                     "law on the Green-Lagrange strain (hyperelastic, the same law to first order in the strain)",
+                     choices=("hooke_almansi", "saint_venant_kirchhoff"))
 
     def validate(self, path):
         if (self.youngs_modulus is None) == (self.bulk_modulus is None):
@@ -188,17 +184,16 @@ class InitialVelocity:
 
 @dataclass(frozen=True)
 class SolidBlock:
-    shape: Shape = req("region of the elastic body (box); its particles carry the box's mass, density x box area, "
-                       "shared equally, also where the box is no multiple of solid_dx (their density is scaled to it; "
-                       "the moduli stay the material's)")
+    shape: Shape = req("region of the elastic body (box); its particles share the box's mass, density x box area, "
+                       "equally, also where the box is no multiple of solid_dx (their density is scaled to it, the "
+                       "moduli stay the material's)")
     material: Material = req("elastic material")
     clamp: Optional[Shape] = opt(None, "extra particles (box) held at U = 0; may lie inside a wall, whose particles there give way")
     initial_velocity: Optional[InitialVelocity] = opt(None, "initial velocity field (default: at rest)")
     damping: float = opt(0.0, "Rayleigh mass-proportional damping xi, eq. [45]", "1/s", nonnegative)
     clamp_condition: str = opt("fixed", "fixed: clamp particles keep U = 0 and carry stress (METHOD.md 4); mirror: they "
-                               "are ghosts of the body particles mirrored across the clamp face, U_ghost = -U_mirror "
-                               "(U = 0 on the face itself, second order; stress-free ghosts, the force stays the exact "
-                               "derivative of the body's strain energy). The clamp box must touch one face of the shape",
+                               "are stress-free ghosts of the body particles mirrored across the clamp face, U_ghost = "
+                               "-U_mirror, so U = 0 on the face itself. The clamp box must touch one face of the shape",
                                choices=("fixed", "mirror"))
 
     def particle_density(self, solid_dx: float) -> float:

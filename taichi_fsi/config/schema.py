@@ -16,23 +16,19 @@ PRESSURE_PROBE_METHODS = ("shepard", "wall_extrapolated")  # FluidSolver.pressur
 
 @dataclass(frozen=True)
 class Probe:
-    kind: str = req("solid_point (columns <name>_ux, <name>_uy), fluid_front (largest fluid x: <name>), "
-                    "pressure (kernel-interpolated fluid pressure at `at`: <name>), fluid_max_speed (largest fluid particle "
-                    "speed of the last step: <name>), water_level (height of the water column standing at x = at[0] "
-                    "above at[1], a wave gauge: <name>), fluid_force (the fluid's net pressure load on a solid body, the "
-                    "relaxed eq. [47] load its particles carry over the sub-steps, per unit depth: <name>_fx, <name>_fy "
-                    "in N/m)", choices=PROBE_KINDS)
+    kind: str = req("solid_point (displacement of a material point: columns <name>_ux, <name>_uy), fluid_front (largest "
+                    "fluid x: <name>), pressure (kernel-interpolated fluid pressure at `at`: <name>), fluid_max_speed "
+                    "(largest fluid particle speed of the last step: <name>), water_level (height of the water column "
+                    "standing at x = at[0] above at[1], a wave gauge: <name>), fluid_force (the relaxed eq. [47] load on a "
+                    "solid body per unit depth: <name>_fx, <name>_fy in N/m)", choices=PROBE_KINDS)
     body: Optional[str] = opt(None, "solid_point, fluid_force: the solid block; fluid_front: the fluid block (default all fluid)")
     at: Optional[Vec2] = opt(None, "solid_point: reference position of the material point, its displacement carried from "
-                             "the particle nearest it by that particle's deformation gradient, U_a + (F_a - I)(at - X_a) "
-                             "(exact for an affine deformation; on a body's corner the nearest particle sits half a "
-                             "spacing inside); pressure: sample point; "
-                             "water_level: (gauge x, the height it measures from, e.g. the floor)", "m")
-    method: str = opt("shepard", "pressure: shepard (kernel sum over fluid and in-solve boundary particles, Shepard-"
-                      "normalised) or wall_extrapolated (fluid particles only, each value carried hydrostatically to "
-                      "the point, P_f + rho g . (x - x_f), as Adami et al. 2012 set wall pressures: for a sensor on a "
-                      "wall face, where the boundary particles hold solver values, not the fluid's pressure)",
-                      choices=PRESSURE_PROBE_METHODS)
+                             "the nearest particle by that particle's deformation gradient, U_a + (F_a - I)(at - X_a); "
+                             "pressure: sample point; water_level: (gauge x, the height it measures from, e.g. the "
+                             "floor)", "m")
+    method: str = opt("shepard", "pressure: shepard (Shepard-normalised kernel sum over fluid and in-solve boundary "
+                      "particles) or wall_extrapolated (fluid particles only, each value carried hydrostatically to the "
+                      "point, P_f + rho g . (x - x_f): a sensor on a wall face)", choices=PRESSURE_PROBE_METHODS)
 
     def validate(self, path):
         if self.kind in ("solid_point", "pressure", "water_level") and self.at is None:
@@ -67,26 +63,21 @@ class OutputConfig:
 class StabilityConfig:
     energy_growth: float = opt(10.0, "stop when total energy exceeds this factor times its running maximum scale", "", positive)
     check_every: int = opt(1, "steps between stability checks", "", at_least_one)
-    wall_penetration: str = opt("warn", "a fluid particle through a wall's first particle row: in the lattice cell of a "
-                                "wall particle behind it (one whose eight lattice neighbours are wall particles), or within "
-                                "dx / 4 of any wall particle. Nothing pushes it back and no domain check sees it; brushing "
-                                "past the face into the first row's cells, as the run-up along a wall does, is not "
-                                "counted. warn = the first one (particle, position, step, time) goes to summary.json `warnings` and stderr, with the count of checks that "
-                                "found one (`wall_penetration_checks`), and the run goes on; stop = the run stops as "
-                                "unstable; off = not checked", choices=("warn", "stop", "off"))
-    particle_energy: str = opt("warn", "a fluid particle whose specific mechanical energy 0.5 v^2 - g . x (v the speed, potential from "
-                               "the lowest fluid particle at the start) exceeds particle_energy_factor times the largest "
-                               "at the start (a solid particle's initial 0.5 v^2 counts too): one particle is a "
-                               "negligible share of the total, so energy_growth cannot see it. warn = the first one "
-                               "(particle, position, speed, step, time) goes to summary.json `warnings` and stderr, with "
-                               "the count of checks that found one (`particle_energy_checks`; "
-                               "`particle_energy_max_ratio` is the largest ratio seen either way), and the run goes on; "
-                               "stop = the run stops as unstable; off = not checked. Skipped when the start has no "
-                               "energy to scale by (no gravity, nothing moving)", choices=("warn", "stop", "off"))
+    wall_penetration: str = opt("warn", "a fluid particle through a wall's first particle row (in the lattice cell of a "
+                                "wall particle whose eight lattice neighbours are wall particles, or within dx / 4 of any "
+                                "wall particle): warn = the first one goes to summary.json `warnings` and stderr, "
+                                "`wall_penetration_checks` counts the checks that found one, and the run goes on; stop = "
+                                "the run stops as unstable; off = not checked", choices=("warn", "stop", "off"))
+    particle_energy: str = opt("warn", "a fluid particle whose specific mechanical energy 0.5 v^2 - g . x (potential from "
+                               "the lowest fluid particle at the start) exceeds particle_energy_factor times the start's "
+                               "largest (a solid particle's initial 0.5 v^2 included): warn = the first one goes to "
+                               "summary.json `warnings` and stderr, `particle_energy_checks` counts the checks that found "
+                               "one, and the run goes on; stop = the run stops as unstable; off = not checked. Skipped "
+                               "when the start has no energy to scale by (no gravity, nothing moving)",
+                               choices=("warn", "stop", "off"))
     particle_energy_factor: float = opt(25.0, "the bound of particle_energy, in units of the start's largest specific "
-                                        "energy. The dam break's run-up jet peaks at 6.2 (a particle at 5.4 m/s); in a "
-                                        "dam break started 0.001 dx off the lattice, an impact pressure spike of 0.64 MPa "
-                                        "shot one at 24.6 m/s (107; docs/fluid.md, session 8)", "", positive)
+                                        "energy (summary.json `particle_energy_max_ratio` is the largest ratio seen)",
+                                        "", positive)
 
 
 @dataclass(frozen=True)
