@@ -1,7 +1,6 @@
-# Speed comparison only: the geometry of SPlisHSPlasH 2.19's shipped 2D dam break (DFSPH), the
-# benchmark issue's reference (a 1.48 m square column, 74 x 74 = 5,476 particles at 0.02 m, in a 4 m
-# wide box; SPlisHSPlasH steps 0.5 s of it in 3.6 s on this machine kind). Not a validation scene:
-# no reference data, no metrics beyond the run's own. `taichi-fsi bench --scene dam_break_dfsph`.
+# Speed comparison only: the geometry of SPlisHSPlasH 2.19's shipped 2D dam break (DFSPH): a 1.48 m square
+# column, 74 x 74 = 5,476 particles at 0.02 m, in a 4 m box. No reference data.
+# `taichi-fsi bench --scene dam_break_dfsph`.
 name: dam_break_dfsph
 domain: {min: [-0.1, -0.1], max: [4.1, 4.1]}
 resolution: {dx: 0.02}

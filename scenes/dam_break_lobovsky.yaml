@@ -16,7 +16,7 @@ walls:
     open_top: false
 fluid_solver:
   pcg: {tol: 1.0e-4, max_iter: 300}
-shifting: {scheme: paper}            # as the dam break (docs/fluid.md)
+shifting: {scheme: paper}            # as the dam break (docs/METHOD.md 7.5)
 probes:
   front: {kind: fluid_front, body: water}
   p1: {kind: pressure, at: [1.61, 0.003]}

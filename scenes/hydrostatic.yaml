@@ -16,17 +16,10 @@ walls:
     open_top: true
 fluid_solver:
   pcg: {tol: 1.0e-6, max_iter: 500}
-  # the consistent pair for still water (docs/fluid.md, session 3): a gradient exact for the linear
-  # hydrostatic P and wall pressures extrapolated hydrostatically (with the PPE's own wall values the
-  # wall column next to the water line is ~0.6 rho g dx too high and drives a circulation up the walls)
-  pressure_gradient: corrected_difference
-  wall_pressure: adami_strict
-  density_invariance: 0.01         # Asai et al. 2012: stops the projection's slow compression (-1.4 %/s of height)
-# the paper's shifting, with the Shifter leaving the dry walls out as the fluid solve does
-# (dry_walls: air; with the default `wall` the contact lines go at ~1.6 s) and no shift bringing a
-# particle closer than 1.1 dx to a wall particle (wall_guard; 0.8 was as still but noisier):
-# still and flat for 5 s (`--end-time 5`: max speed 0.78 % of sqrt(g H), docs/shifting.md);
-# shifting none holds it too (2 s: 0.41 %)
+  pressure_gradient: corrected_difference   # exact for the linear hydrostatic P (docs/METHOD.md 7.2)
+  wall_pressure: adami_strict      # wall pressures extrapolated hydrostatically (docs/METHOD.md 7.1)
+  density_invariance: 0.01         # Asai et al. 2012 (docs/METHOD.md 7.2)
+# the paper's shifting; dry walls as air, no shift closer than 1.1 dx to a wall particle (docs/METHOD.md 7.5)
 shifting: {scheme: paper, dry_walls: air, wall_guard: 1.1}
 probes:
   p_bottom: {kind: pressure, at: [0.25, 0.005]}
