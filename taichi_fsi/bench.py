@@ -60,7 +60,7 @@ CASES = {
                                "paper_shift_jacobi": ["shifting.scheme=paper", "fluid_solver.pcg.preconditioner=jacobi"]},
                       quick_dxs=(0.0073, 0.00487), quick_end=0.25),
     # speed only: SPlisHSPlasH's 2D dam-break geometry at its 0.02 m spacing (the benchmark issue's DFSPH figure)
-    # (f32: the precision's share of the step; on this CPU it is none, docs/fluid.md session 15)
+    # (f32: the precision's share of the step; on a CPU ~6 %, inside the run-to-run spread: docs/METHOD.md 7.4)
     "dam_break_dfsph": Case("dam_break_dfsph", None, (0.02,), 0.5,
                             options={"two_level": [], "jacobi": ["fluid_solver.pcg.preconditioner=jacobi"],
                                      "two_level_f32": []},

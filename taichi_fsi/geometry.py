@@ -19,8 +19,8 @@ def continued_lattice(origin, b: Box, dx: float) -> np.ndarray:
     """The lattice origin + (i + 1/2) dx (i any integer) continued into box b: the points with
     b.min <= p < b.max on each axis. A clamp is filled this way, on its body's lattice, so that the
     clamp's first row sits exactly one spacing from the body's last one whatever the clamp box's
-    depth (filled on its own lattice, a 9.6 mm clamp under the 3 mm baffle left a 1.2 dx gap, 1.75 dx
-    at 0.75 mm, and the obstacle bent 46-58 % more than a clamped beam)."""
+    depth (filled on its own lattice, a 9.6 mm clamp under the 3 mm baffle leaves a 1.2 dx gap, 1.75 dx
+    at 0.75 mm, and the obstacle bends 46-58 % more than a clamped beam)."""
     axes = []
     for k in range(2):
         lo = int(np.floor((b.min[k] - origin[k]) / dx - 0.5)) - 1
@@ -131,8 +131,8 @@ def wall_layout(cfg: SceneConfig) -> Layout:
         for c in clamps:
             # only the wall particles a quarter spacing or more inside the clamp box give way: with a
             # margin outside it, a clamp off the wall's lattice (the baffle's faces at x = 0.286 and
-            # 0.298 on a 4 mm lattice from -0.012) cleared a 1.5 dx gap on either side of it in the
-            # floor, and a fluid particle went out through it at the obstacle's foot
+            # 0.298 on a 4 mm lattice from -0.012) clears a 1.5 dx gap on either side of it in the
+            # floor, wide enough for a fluid particle to leave through at the obstacle's foot
             x = x[~_inside(x, c, -0.25 * dx)]
         vel = np.tile(np.asarray(w.velocity, float), (len(x), 1))
         pieces.append((x, i, {"velocity": vel}))

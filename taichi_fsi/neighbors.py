@@ -111,8 +111,8 @@ class CellGrid:
     def permute(self, fields, n: int):
         """Reorder each field's first n entries into cell order (after build). One kernel per list of
         fields (cached on the fields' identities): a gather of every field into its scratch copy, then
-        the copy back, two parallel loops in all. A kernel per field cost ~0.12 s of compiling each
-        and a launch each per step."""
+        the copy back, two parallel loops in all (a kernel per field costs ~0.12 s of compiling each
+        and a launch each per step)."""
         key = tuple(id(f) for f in fields)
         if key not in self._permutations:
             self._permutations[key] = _Permutation(self, fields)
@@ -130,9 +130,9 @@ class CellGrid:
         Cells are numbered column by column (flat = cx * ny + cy), so a column's three cells hold one
         contiguous run of particles: three runs are walked, in the order of the nine cells. The
         column loop is a runtime loop, not a static one, so that the task's body is compiled once
-        per call site, not nine times. Measured against the unrolled 3x3 (cold, no kernel cache):
-        the dam break's build and first step 45.8 -> 12.1 s, the gate's 100.9 -> 22.4 s. The step is
-        no slower (interleaved pairs: 7-22 % faster, inside the machine's drift; docs/fluid.md)."""
+        per call site, not nine times: against the unrolled 3x3 (cold, no kernel cache) the dam break's
+        build and first step take 12.1 s instead of 45.8 s, the gate's 22.4 s instead of 100.9 s, and
+        the step is no slower (docs/METHOD.md 7.4)."""
         c = self.cell_coord(xi)
         y0 = ti.max(c[1] - 1, 0)
         y1 = ti.min(c[1] + 1, self.ny - 1)

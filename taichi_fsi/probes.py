@@ -47,8 +47,8 @@ class ProbeSet:
             elif p.kind == "fluid_force":
                 self._force.append((name, p.body))
         # the columns in the order sample() appends the values: by kind, then as the scene lists them
-        # (they were once in the scene's order, so a pressure probe listed before a solid point got the
-        # solid point's column name)
+        # (named in the scene's order, a pressure probe listed before a solid point would get the solid
+        # point's column name)
         for name, _, _ in self._solid:
             self.columns += [f"{name}_ux", f"{name}_uy"]
         self.columns += [name for name, _ in self._front]

@@ -8,7 +8,7 @@ of step checks that found one), and the largest particle-energy ratio seen.
 
 The ``dam_break_jitter<seed>`` cases start the scene's dam break 0.001 dx off its lattice (seeds
 1-4): the violent phase after the far-wall impact is chaotic, so one run holding to 1 s says little;
-four nearly identical starts show how often it holds (docs/fluid.md, session 8).
+four nearly identical starts show how often it holds (docs/METHOD.md 7.3).
 """
 import csv
 import io

@@ -35,11 +35,10 @@ P = 0 can then be near surface or interior here and get a shift along its normal
 Shifter leaves the dry ones out of every sum, exactly as the fluid does, so both agree on the free
 surface. Nothing then pushes a shift away from a dry wall, so ``shifting.wall_guard`` removes the
 part of a shift that would bring a particle closer than ``wall_guard * dx`` to any boundary
-particle (a third neighbour loop, only when on and only for particles within guard + cap of one). Measured (docs/shifting.md, session 4): the still
-tank with shifting paper holds 5 s with ``air`` + guard 1.1 or 0.8 (``wall``: the contact lines go at
-~1.6 s); ``air`` without the guard throws a particle out of a 5 g dry corner. ``air`` is not the
-default: with it the elastic gate blew up at 0.22 s (a jet up the column's wall after the tip's
-flip-flop at 0.12 s), so only the still tank scene sets it.
+particle (a third neighbour loop, only when on and only for particles within guard + cap of one).
+The still tank scene sets ``air`` with a guard of 1.1; ``air`` without the guard shifts water pressed
+into a dry corner into the wall row, and the default stays ``wall``, 0 (measurements and commands:
+docs/METHOD.md 7.5).
 
 Classes are stored in ``cls`` (the :class:`ShiftClass` values) for the renderer's particle-class
 colouring and the detached-particle count.

@@ -147,8 +147,8 @@ def mirror_partners(cfg: SceneConfig, x, block, clamped):
         body = np.nonzero((block == bi) & (clamped == 0))[0]
         # the face is the body lattice's own (last row + dx/2), not the box face: a box that is no
         # multiple of dx ends short of its lattice face (the 79 mm gate at dx = 2 mm: rows to 0.077,
-        # face 0.078), and mirrored across the box face no ghost met a body particle; the clamp
-        # then held U = 0 with stress-free particles, a hinge (+83 % static deflection)
+        # face 0.078), and mirrored across the box face no ghost meets a body particle; the clamp
+        # then holds U = 0 with stress-free particles, a hinge (+83 % static deflection)
         pos = x[body, ax].max() + 0.5 * dx if side > 0 else x[body, ax].min() - 0.5 * dx
         key = {tuple(k): i for k, i in zip(np.round(x[body] / (0.5 * dx)).astype(np.int64).tolist(), body)}
         for ci in np.nonzero((block == bi) & (clamped != 0))[0]:
