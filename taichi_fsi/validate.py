@@ -85,7 +85,7 @@ GATE_BOUNDS = (Bound("max_ux", "gate tip: peak horizontal displacement", scale=M
                      hi=0.15, absolute=True, scale=PCT, unit=" %"),
                Bound("ux_rms_error", "gate tip: ux RMS against the experiment", hi=0.011, scale=MM, unit=" mm"),
                Bound("uy_rms_error", "gate tip: uy RMS against the experiment", scale=MM, unit=" mm"))
-GATE_QUICK = ("resolution.dx=0.004", "resolution.solid_dx=0.0025")
+GATE_QUICK = ("resolution.dx=0.003", "resolution.solid_dx=0.00125")  # coarser water (0.004 m) goes unstable at its first steps
 
 BENCHMARKS = (
     Benchmark("oscillating_plate", "oscillating_plate", "thin-plate theory (paper Table 1)",
@@ -118,7 +118,7 @@ BENCHMARKS = (
                       for p in ("p1", "p2", "p3"))
               + tuple(Bound(f"level_error_{p}", f"quasi-static level at sensor {p[1]} against the 3D experiment",
                             scale=PCT, unit=" %") for p in ("p1", "p2", "p3", "p4")),
-              quick=("resolution.dx=0.02",), quick_end=1.1,
+              quick=("resolution.dx=0.015",), quick_end=1.1,
               note="The 2D model lies 40-50 % over the 3D experiment's quasi-static levels at sensors 1-3: the "
                    "levels are bounded against the converged 2D solution and shown against the experiment."),
     Benchmark("elastic_gate", "dam_break_elastic_gate", "Antoci et al. 2007 (experiment; published SPH curves)",
