@@ -31,6 +31,7 @@ CASES = {
                                                            "coupling.ppe_solid": "prescribed",
                                                            "coupling.relaxation": 0.03}, 10),
     "elastic_baffle": ("elastic_baffle", {"resolution.dx": 0.006, "resolution.solid_dx": 0.003}, 15),
+    "walkthrough": ("walkthrough", {"resolution.dx": 0.01, "resolution.solid_dx": 0.005}, 15),
     "oscillating_plate": ("oscillating_plate", {"resolution.dx": 0.004,
                                                 "solids.plate.clamp.box.min": [-0.012, -0.01]}, 10),
 }
