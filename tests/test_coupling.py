@@ -117,8 +117,10 @@ def _light_plate(ppe_solid, end):
 
 def test_a_light_plate_under_an_unrelaxed_load_blows_up_with_a_prescribed_solid_and_holds_with_a_mobile_one():
     """coupling.ppe_solid. Prescribed (the solid a moving wall at its step-start velocity): the water's
-    added mass answers the plate's motion one step late and the explicit load blows up within ~0.03 s
-    (the reason for coupling.relaxation). Mobile (the wetted solid particles move by the pressure being
+    added mass answers the plate's motion one step late, so the explicit load overshoots: it flips sign
+    and grows 2-5 times at each of the first steps (22, -47, 247, -848, 4096 N/m), and the run stops
+    with runaway energy (kinetic + elastic over energy_growth times the start's) within 0.01 s (step 26,
+    t = 0.0075 s): the reason for coupling.relaxation. Mobile (the wetted solid particles move by the pressure being
     solved): it runs, and the water's thrust on the plate averages rho g d^2 / 2 (measured 29.3 N/m over
     0.04-0.1 s, the plate swinging about its static deflection; prescribed with relaxation 0.1: 30.2).
     The same run checks that the mobile operator stays symmetric and positive on random vectors over the
@@ -127,6 +129,11 @@ def test_a_light_plate_under_an_unrelaxed_load_blows_up_with_a_prescribed_solid_
     sim = _light_plate("prescribed", 0.05)
     sim.run()
     assert sim.status == "unstable"
+    assert sim.message.startswith("runaway energy: kinetic + elastic"), sim.message
+    assert sim.t < 0.01, sim.message
+    fx = sim.probes()["load_fx"][1:6]  # the first five steps' loads ([0]: t = 0, no solve yet)
+    assert np.all(fx[1:] * fx[:-1] < 0), fx  # the added-mass overshoot: the sign flips every step
+    assert np.all(np.abs(fx[1:]) > 1.5 * np.abs(fx[:-1])), fx  # and it grows
     sim = _light_plate("mobile", 0.1)
     sim.run()
     assert sim.status == "ok", sim.message
