@@ -350,22 +350,68 @@ def test_water_pressed_into_a_dry_corner_stays_inside_the_walls(shift):
             (sim.t, xf[:, 0].max(), xf[:, 1].min())
 
 
-def test_clipping_negative_pressure_leaves_tension_free_still_water_unchanged(scene_path):
-    """fluid_solver.negative_pressure: clip must only act where the solve gives tension: in still
-    water (hydrostatic, P >= 0 everywhere) the clipped run reads the same bottom pressure, step by
-    step, as the plain one; and no particle's pressure is negative after a clipped step."""
+def _spreading_block(mode, c=2.0):
+    """Inviscid water 0.2 m x 0.1 m in a tank of the same width (dx = 1 cm, no shifting), started with the
+    diverging velocity u = c (x - x0) about its centre x0, and stepped once with
+    fluid_solver.negative_pressure = mode. Returns (initial fluid positions and velocities, the step,
+    the particles after it), in layout order."""
     from taichi_fsi.simulation import Simulation
-    runs = {}
-    for mode in ("keep", "clip"):
-        sim = Simulation.from_scene(scene_path("hydrostatic"), render=False, overrides={
-            "time.end": 0.05, "resolution.dx": 0.02, "fluid_solver.negative_pressure": mode})
-        sim.run()
-        assert sim.status == "ok", sim.message
-        runs[mode] = np.asarray(sim.probes()["p_bottom"])
-        if mode == "clip":
-            assert sim.fluid.ps.p.to_numpy()[:sim.fluid.n].min() >= 0.0
-    assert len(runs["keep"]) == len(runs["clip"]) > 5
-    assert np.allclose(runs["clip"], runs["keep"], rtol=1e-6, atol=1e-6 * 1000 * 9.81 * 0.3)
+    from taichi_fsi.fluid import Kind
+    raw = {"name": "spreading", "domain": {"min": [-0.05, -0.05], "max": [0.25, 0.25]},
+           "resolution": {"dx": 0.01}, "time": {"end": 1.0}, "gravity": [0.0, -9.81],
+           "fluids": {"w": {"shape": {"box": {"min": [0.0, 0.0], "max": [0.2, 0.1]}}, "dynamic_viscosity": 0.0}},
+           "walls": {"t": {"shape": {"box_outline": {"min": [0.0, 0.0], "max": [0.2, 0.2]}}, "open_top": True}},
+           "shifting": {"scheme": "none"}, "output": {"every": 0.1},
+           "fluid_solver": {"negative_pressure": mode}}
+    sim = Simulation(build_scene(raw), raw, render=False)
+    ps = sim.fluid.ps
+    x, v = ps.x.to_numpy(), ps.v.to_numpy()
+    fluid = ps.kind.to_numpy() == int(Kind.FLUID)
+    v[fluid] = c * (x[fluid] - np.array([0.1, 0.05]))
+    ps.v.from_numpy(v)
+    start = sim.particles()["fluid"]
+    sim.step()
+    return start, sim.last_dt, sim.particles()
+
+
+def test_clipping_negative_pressure_removes_the_tension_of_a_spreading_block_and_keeps_its_compression():
+    """fluid_solver.negative_pressure. A block of water started spreading (u = c (x - x0), div u = 2c):
+    the projection answers with tension inside it (keep: 2/3 of the water below zero, down to ~-2.3
+    rho g H) and compression where the flow runs into the walls. With clip, after the same step: no
+    pressure below zero anywhere (fluid and walls), every pressure keep found positive unchanged to the
+    last bit and every negative one zero; and nothing pulls the water back where the clipped field is
+    zero: a particle whose neighbours all hold P = 0 (half the block) keeps u* = u + dt g exactly (keep: it is pulled
+    back), so the clipped block spreads faster (mean radial speed 0.73 of the start's against keep's
+    0.43)."""
+    runs = {mode: _spreading_block(mode) for mode in ("keep", "clip")}
+    (x0, v0), dt = (runs["keep"][0]["x"], runs["keep"][0]["v"]), runs["keep"][1]
+    assert runs["clip"][1] == dt
+    rho_g_H = 1000.0 * 9.81 * 0.1
+    keep, clip = runs["keep"][2], runs["clip"][2]
+    pk, pc = keep["fluid"]["p"], clip["fluid"]["p"]
+    assert pk.min() < -rho_g_H and (pk < 0).mean() > 0.5  # tension inside
+    assert pk.max() > rho_g_H  # and compression against the walls
+    assert pc.min() >= 0.0 and clip["wall"]["p"].min() >= 0.0
+    assert np.array_equal(pc[pk > 0], pk[pk > 0]) and np.all(pc[pk <= 0] == 0.0)
+    wk, wc = keep["wall"]["p"], clip["wall"]["p"]
+    assert np.array_equal(wc[wk > 0], wk[wk > 0]) and np.all(wc[wk <= 0] == 0.0)
+    # where the clipped pressure vanishes over a whole support (at r* = x + dt u), no pressure force
+    h = 1.2 * 0.01
+    xs = np.concatenate([x0 + dt * v0, clip["wall"]["x"]])
+    p_all = np.concatenate([pc, clip["wall"]["p"]])
+    d = np.linalg.norm(xs[:len(x0), None] - xs[None], axis=-1)
+    free = np.all((d >= 2 * h) | (p_all[None] == 0.0), axis=1)
+    assert free.sum() > 50  # half the block (100 of 200)
+    u_star = v0 + dt * np.array([0.0, -9.81])
+    assert np.abs(clip["fluid"]["v"][free] - u_star[free]).max() < 1e-12
+    assert np.abs(keep["fluid"]["v"][free] - u_star[free]).max() > 0.01
+    centre = np.array([0.1, 0.05])
+
+    def radial(parts):
+        r = parts["fluid"]["x"] - centre
+        return np.mean(np.sum(r * parts["fluid"]["v"], axis=1)) / (2.0 * np.mean(np.sum(r * r, axis=1)))
+
+    assert radial(clip) > radial(keep) + 0.1, (radial(clip), radial(keep))
 
 
 def test_a_wall_extrapolated_pressure_probe_is_exact_for_hydrostatic_water(scene_path):
