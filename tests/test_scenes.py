@@ -28,8 +28,10 @@ COARSE = {
     "dam_break_elastic_gate": {"resolution.dx": 0.003, "resolution.solid_dx": 0.0015},
     "elastic_baffle": {"resolution.dx": 0.006, "resolution.solid_dx": 0.003},
     "oscillating_plate": {"resolution.dx": 0.004, "solids.plate.clamp.box.min": [-0.012, -0.01]},
+    "walkthrough": {"resolution.dx": 0.01, "resolution.solid_dx": 0.0025},
 }
-FLUID_ONLY = ["dam_break", "dam_break_dfsph", "dam_break_lobovsky", "hydrostatic"]
+# the README's walkthrough scene is a column against the left wall too; its post stays dry for these steps
+FLUID_ONLY = ["dam_break", "dam_break_dfsph", "dam_break_lobovsky", "hydrostatic", "walkthrough"]
 STEPS = {"dam_break_elastic_gate": 30, "oscillating_plate": 20}  # the rest: 20; the baffle until its impact
 BAFFLE_IMPACT_WINDOW = 0.02  # s of contact stepped and checked after the water first loads the baffle
 
@@ -80,7 +82,7 @@ def _run(name):
     if sim.solid is not None:
         body = next(iter(sim.cfg.solids))
         at = {"oscillating_plate": (0.2, 0.0), "dam_break_elastic_gate": (0.105, 0.0),
-              "elastic_baffle": (0.286, 0.08)}[name]  # the scenes' tip probes
+              "elastic_baffle": (0.286, 0.08), "walkthrough": (0.25, 0.06)}[name]  # the scenes' tip probes
         tip = sim.solid.add_points([sim.solid.nearest_particle(body, at)], [at])
         rec["tip0"] = sim.solid.point_displacements(tip)[0].copy()
         rec["solid_energy0"] = sim.solid.energy()
@@ -180,6 +182,8 @@ def test_a_fluid_scene_keeps_its_water_and_reads_the_bottom_pressure_of_potentia
         want = RHO * G * released_column_pressure(at[0] - lo[0], at[1], W, H)
         assert abs(p / want - 1) < 0.10, (p, want, p / (RHO * G * H))
     assert rec["p_min"][-1] > -0.02 * RHO * G * H, rec["p_min"][-1]
+    if sim.coupling is not None:  # the walkthrough: the water has not reached its post yet
+        assert np.all(rec["f_fs"] == 0) and np.all(rec["f_sf"] == 0)
 
 
 def test_the_released_column_pressure_is_hydrostatic_for_a_wide_column_and_zero_at_its_free_side():
