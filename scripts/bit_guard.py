@@ -26,7 +26,7 @@ CASES = {
     "dam_break_jacobi": ("dam_break", {"resolution.dx": 0.0097, "fluid_solver.pcg.preconditioner": "jacobi"}, 10),
     "dam_break_dfsph": ("dam_break_dfsph", {"resolution.dx": 0.03}, 20),
     "lobovsky": ("dam_break_lobovsky", {"resolution.dx": 0.015}, 20),
-    "elastic_gate": ("dam_break_elastic_gate", {"resolution.dx": 0.005, "resolution.solid_dx": 0.0025}, 15),
+    "elastic_gate": ("dam_break_elastic_gate", {"resolution.dx": 0.003, "resolution.solid_dx": 0.0015}, 15),
     "elastic_gate_prescribed": ("dam_break_elastic_gate", {"resolution.dx": 0.005, "resolution.solid_dx": 0.0025,
                                                            "coupling.ppe_solid": "prescribed",
                                                            "coupling.relaxation": 0.03}, 10),

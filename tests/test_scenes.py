@@ -195,19 +195,14 @@ def test_the_released_column_pressure_is_hydrostatic_for_a_wide_column_and_zero_
     assert 0.0 < released_column_pressure(0.25, 0.0, 0.5, 1.0) < 0.5
 
 
-_START_KICK = pytest.mark.xfail(strict=True, reason=(
-    "the start's hydrostatic pressure on the SURFACE particles enters the first PPE as their Dirichlet value "
-    "(ppe.assemble: b += w_ab p_j over Dirichlet j), so the first step solves the column as if still held and "
-    "kicks it: KE 52x (dam_break), 35x (dfsph), 8.8x (lobovsky) the potential energy released, then "
-    "-0.4 rho g H at step 2; with p = 0 on them at the start the ratio stays <= 0.98 and p >= -0.01 rho g H"))
-
-
-@pytest.mark.parametrize("name", [pytest.param(n, marks=_START_KICK) if n != "hydrostatic" else n
-                                  for n in FLUID_ONLY])
+@pytest.mark.parametrize("name", FLUID_ONLY)
 def test_a_fluid_scene_gains_no_more_kinetic_energy_than_the_potential_energy_it_releases(name):
     """Energy: the water starts at rest and nothing drives it but gravity, so at every step its kinetic
     energy is at most the potential energy it has released (the projection and the viscosity only take
-    energy out; 2 % for the discretisation), and no step's pressure goes below -5 % rho g H."""
+    energy out; 2 % for the discretisation), and no step's pressure goes below -5 % rho g H. (A hydrostatic
+    start's pressure left on the particles the classes make Dirichlet, a column's free side, would enter the
+    first solve as their boundary value: the column solved as if still held, kinetic energy 52 times the
+    potential energy released in the dam break, then -0.4 rho g H of tension.)"""
     sim, rec = _run(name)
     released = rec["potential0"] - rec["potential"]
     assert np.all(rec["kinetic"] <= 1.02 * released + 1e-12), np.round(rec["kinetic"] / released, 3)

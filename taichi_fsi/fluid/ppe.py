@@ -224,6 +224,15 @@ class PressurePoisson:
             if ti.static(self.clip_negative):
                 self.p[i] = ti.max(self.p[i], 0.0)
 
+    @ti.kernel
+    def clear_dirichlet(self):
+        """P = 0 off the unknowns (what ``finish`` leaves after every solve), for the start: a hydrostatic
+        start holds rho g (H - y) on the particles that the classes make Dirichlet (a dam break's free side),
+        and the first solve would read it as their boundary value, i.e. solve the column as if still held."""
+        for i in range(self.ps.n):
+            if not self.unknown(i):
+                self.p[i] = 0.0
+
     @ti.func
     def _pair_wallp(self, i, j, acc: ti.template()):
         ps = self.ps

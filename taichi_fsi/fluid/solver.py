@@ -55,13 +55,15 @@ class FluidSolver:
         self._settle()
 
     def _settle(self):
-        """Cell order, wall normals, classes and div r of the start (twice: dry walls settle)."""
+        """Cell order, wall normals, classes and div r of the start (twice: dry walls settle), and P = 0 on
+        the particles the classes make Dirichlet."""
         if self.ps.n:
             self.ps.rebuild()
             self.surface.wall_normals()
             for _ in range(2):
                 self.surface.geometry(0.0)
                 self.surface.classify_boundary()
+            self.ppe.clear_dirichlet()
 
     def restart(self, fluid_layout, wall_layout):
         """Back to a start from these layouts (the same particle counts), without recompiling."""
