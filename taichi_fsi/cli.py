@@ -194,7 +194,8 @@ def cmd_validate(args):
     from .validate import run_validation
     try:
         rep = run_validation(out=args.out, quick=args.quick, jobs=args.jobs, names=args.benchmark or None,
-                             precision=args.precision or "f64", log=lambda m: print(m, file=sys.stderr))
+                             precision=args.precision or "f64", overrides=args.overrides,
+                             log=lambda m: print(m, file=sys.stderr))
     except (ValueError, FileNotFoundError) as e:
         print(f"taichi-fsi: validate: {e}", file=sys.stderr)
         return 2
@@ -272,6 +273,8 @@ def build_parser():
     p.add_argument("--quick", action="store_true", help="coarse, short versions of the scenes (a few minutes)")
     p.add_argument("--jobs", type=int, default=1, help="runs at a time, each its own process")
     p.add_argument("--benchmark", action="append", help="only this benchmark (repeatable)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="a scene override for every benchmark's run (repeatable)")
     p.add_argument("--precision", choices=("f32", "f64"), default=None, help="precision of the runs (default f64)")
     p.set_defaults(fn=cmd_validate)
     p = sub.add_parser("playground", help="interactive window: sliders, restart, pause (needs a display)")

@@ -155,11 +155,11 @@ def machine(precision):
             "python": platform.python_version(), "precision": precision}
 
 
-def run_one(b: Benchmark, out: Path, quick: bool, precision: str):
+def run_one(b: Benchmark, out: Path, quick: bool, precision: str, extra=()):
     folder = out / "runs" / b.name
     if folder.exists():
         shutil.rmtree(folder)
-    over = list(b.overrides) + list(OUTPUT_OFF) + (list(b.quick) if quick else [])
+    over = list(b.overrides) + list(OUTPUT_OFF) + (list(b.quick) if quick else []) + list(extra)
     t0 = time.perf_counter()
     s, err = bench.run_scene_process(b.scene, over, folder, end=b.quick_end if quick else None, precision=precision)
     wall = time.perf_counter() - t0
@@ -190,7 +190,9 @@ def run_one(b: Benchmark, out: Path, quick: bool, precision: str):
     return row
 
 
-def run_validation(out=None, quick=False, jobs=1, names=None, precision="f64", log=print):
+def run_validation(out=None, quick=False, jobs=1, names=None, precision="f64", overrides=(), log=print):
+    """Run the benchmarks (``names``: a subset) and write the report; ``overrides`` ("key=value") go to every
+    run after the benchmark's own, e.g. to see a candidate default on every benchmark at once."""
     out = Path(out or "renders/validation")
     chosen = [b for b in BENCHMARKS if names is None or b.name in names]
     unknown = set(names or ()) - {b.name for b in BENCHMARKS}
@@ -202,14 +204,14 @@ def run_validation(out=None, quick=False, jobs=1, names=None, precision="f64", l
     t0 = time.perf_counter()
 
     def one(b):
-        r = run_one(b, out, quick, precision)
+        r = run_one(b, out, quick, precision, overrides)
         log(f"  {b.name}: {r['status']} in {r['process_s']:.0f} s; "
             + ", ".join(f"{c['metric']} {c['status']}" for c in r["checks"]))
         return r
 
     with ThreadPoolExecutor(max_workers=max(1, int(jobs))) as ex:
         rows = list(ex.map(one, chosen))
-    report = {"quick": bool(quick), "commit": _commit(), "machine": machine(precision), "jobs": int(jobs),
+    report = {"quick": bool(quick), "overrides": list(overrides), "commit": _commit(), "machine": machine(precision), "jobs": int(jobs),
               "date": time.strftime("%Y-%m-%d"), "total_s": time.perf_counter() - t0, "benchmarks": rows}
     from .output import atomic_write_text
     atomic_write_text(out / "validation.json", json.dumps(report, indent=1, default=str))
@@ -229,7 +231,8 @@ def markdown(report):
     lines = ["# Validation", "",
              f"`taichi-fsi validate{' --quick' if report['quick'] else ''}`: {kind}. Commit {report['commit']}, "
              f"{report['date']}; {m['cores']} cores {m['arch']}, {m['precision']}, {report['jobs']} run(s) at a time, "
-             f"{report['total_s']:.0f} s in all.", "",
+             f"{report['total_s']:.0f} s in all."
+             + (f" Every run with `--set {' --set '.join(report['overrides'])}`." if report.get("overrides") else ""), "",
              "| benchmark | status | checks passed | wall time | compile | steps | PCG it/step |",
              "|---|---|---|---|---|---|---|"]
     for r in report["benchmarks"]:
