@@ -74,10 +74,12 @@ COLUMNS = ["scene", "option_set", "precision", "dx", "particles", "fluid", "wall
            "pcg_max_iters"]
 
 
-def run_scene_process(scene: str, overrides, folder: Path, end=None, precision="f64", render=True, timeout=None):
-    """Run `taichi-fsi run` in a fresh process; returns (summary dict or None, last stderr line)."""
+def run_scene_process(scene: str, overrides, folder: Path, end=None, precision="f64", render=True, timeout=None,
+                      args=()):
+    """Run `taichi-fsi run` in a fresh process (``args``: more of its flags); returns (summary dict or None,
+    last stderr line)."""
     cmd = [sys.executable, "-m", "taichi_fsi", "run", str(scene_file(scene)), "--quiet", "--out", str(folder),
-           "--precision", precision]
+           "--precision", precision] + list(args)
     if end is not None:
         cmd += ["--end-time", str(end)]
     if not render:
@@ -155,6 +157,31 @@ def run_bench(out=None, scenes=None, quick=False, log=print):
     for name in {r["scene"] for r in rows}:
         pareto_plot(out, name, [r for r in rows if r["scene"] == name], CASES[name].main_error)
     return rows
+
+
+PROFILE_CASES = {"dam_break_dfsph": 0.05, "dam_break_elastic_gate": 0.02}  # scene: simulated seconds profiled
+
+
+def run_profiles(out=None, scenes=None, log=print):
+    """Per-kernel time of the profile cases (``bench --profile``): profile_<scene>.md in the bench folder."""
+    import shutil
+    out = Path(out or "renders/bench")
+    names = scenes or list(PROFILE_CASES)
+    for name in names:
+        scene_file(name)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name in names:
+        folder = out / "runs" / f"{name}__profile"
+        log(f"bench: profile {name} ...")
+        s, err = run_scene_process(name, [], folder, end=PROFILE_CASES.get(name, 0.02), render=False,
+                                   args=["--kernel-profile"])
+        if s is None or not (folder / "kernel_profile.md").is_file():
+            raise RuntimeError(f"profile {name}: {err or 'no kernel profile'}")
+        shutil.copyfile(folder / "kernel_profile.md", out / f"profile_{name}.md")
+        paths.append(out / f"profile_{name}.md")
+        log(f"  {s['status']}: {s['steps']} steps -> {paths[-1]}")
+    return paths
 
 
 def replot(out):

@@ -95,13 +95,25 @@ def cmd_run(args):
             print(f"taichi-fsi: scene error: {e}", file=sys.stderr)
             sys.exit(2)
     import taichi_fsi
-    taichi_fsi.init(args.arch, args.precision)
+    taichi_fsi.init(args.arch, args.precision, **({"kernel_profiler": True} if args.kernel_profile else {}))
     from .simulation import Simulation
     out = Path(args.out) if args.out else Path("renders") / cfg.name
     sim = Simulation(cfg, raw, out_dir=out, render=not args.no_render, quiet=args.quiet)
     bar = Progress(sim, args.quiet)
     summary = sim.run(progress=bar, checkpoint_every=args.checkpoint_every)
+    if args.kernel_profile:
+        _write_kernel_profile(out, cfg, summary)
     return _report(args, cfg, out, summary)
+
+
+def _write_kernel_profile(out, cfg, summary):
+    """kernel_profile.md and summary.json's kernel_profile (taichi-fsi run --kernel-profile)."""
+    from . import output as io
+    from .profile import kernel_table, markdown
+    rows = kernel_table()
+    summary["kernel_profile"] = rows
+    io.atomic_write_text(out / "kernel_profile.md", markdown(rows, summary["steps"], f"{cfg.name}: time per kernel"))
+    io.write_json(out / "summary.json", summary)
 
 
 def _resume(args):
@@ -179,7 +191,14 @@ def cmd_sweep(args):
 
 
 def cmd_bench(args):
-    from .bench import run_bench
+    from .bench import run_bench, run_profiles
+    if args.profile:
+        try:
+            run_profiles(out=args.out, scenes=args.scene or None, log=lambda m: print(m, file=sys.stderr))
+        except (ValueError, FileNotFoundError, RuntimeError) as e:
+            print(f"taichi-fsi: bench: {e}", file=sys.stderr)
+            return 2
+        return 0
     try:
         rows = run_bench(out=args.out, scenes=args.scene or None, quick=args.quick,
                          log=lambda m: print(m, file=sys.stderr))
@@ -243,6 +262,8 @@ def build_parser():
     p.add_argument("--end-time", type=float, default=None, help="override time.end")
     p.add_argument("--no-render", action="store_true", help="write no frames, video or figures")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--kernel-profile", action="store_true",
+                   help="time every kernel (Taichi's kernel profiler): kernel_profile.md, summary.json kernel_profile")
     p.set_defaults(fn=cmd_run)
     p = sub.add_parser("check", help="validate a scene and print what it implies, without simulating")
     _add_scene_args(p)
@@ -266,6 +287,8 @@ def build_parser():
     p.add_argument("--out", default="renders/bench")
     p.add_argument("--scene", action="append", help="only this benchmark scene (repeatable)")
     p.add_argument("--quick", action="store_true", help="a subset that runs in a few minutes")
+    p.add_argument("--profile", action="store_true",
+                   help="time per kernel of a short run of the DFSPH case and the gate: profile_<scene>.md")
     p.set_defaults(fn=cmd_bench)
     p = sub.add_parser("validate", help="every benchmark scene against its references and bounds "
                                          "(validation.md, validation.json, figures)")
