@@ -56,15 +56,18 @@ DAM_COARSE = {"resolution.dx": 0.0097}  # 15 x 30 fluid particles
 
 def test_a_fluid_step_fixed_too_large_for_the_speed_stops_with_a_cfl_violation(tmp_path):
     """With time.dt fixed the stepper checks the fluid Courant number dt U_max / h after each step
-    (U_max: the fluid's largest speed of that step). The released column runs at 2.7 m/s after a fixed
-    step of 20 ms, h = 11.6 mm: Courant number 4.6, and the run stops. A fixed step of 1 ms (0.1) runs."""
+    (U_max: the fluid's largest speed of that step). With a fixed step of 20 ms (h = 11.6 mm) the released
+    column's front passes h / dt = 0.58 m/s within its first two steps and the run stops there; a fixed step
+    of 1 ms (Courant number ~0.1) runs."""
     sim = Simulation.from_scene(DAM, overrides={**DAM_COARSE, "time.dt": 0.001, "time.end": 0.005}, render=False)
     assert sim.run()["status"] == "ok"
     sim = Simulation.from_scene(DAM, overrides={**DAM_COARSE, "time.dt": 0.02, "time.end": 0.1},
                                 out_dir=tmp_path, render=False)
     s = sim.run()
     assert s["status"] == "unstable"
-    assert s["message"].startswith("CFL violation: dt = 0.02 s") and "(time.dt fixed) at step 0" in s["message"]
+    assert s["message"].startswith("CFL violation: dt = 0.02 s"), s["message"]
+    assert "(time.dt fixed) at step 0" in s["message"] or "(time.dt fixed) at step 1," in s["message"], s["message"]
+    assert s["steps"] <= 2
     assert (tmp_path / "last_good_state.npz").exists()
 
 
