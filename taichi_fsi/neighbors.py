@@ -8,6 +8,12 @@ Cells are squares of side = the kernel support 2h over the scene domain. ``build
 3. a scatter that gives ``order[k]`` = the old index of the particle now at slot k, stable in the
    old index (the scatter is serial, so the sort and every sum over neighbours are deterministic).
 
+With ``parked=(tag, value)`` the particles whose tag field holds ``value`` (the fluid's removed
+particles, :class:`~taichi_fsi.fluid.particles.Kind` ``GONE``) skip the domain check and go into one
+extra *parking* cell after the ``nx * ny`` real ones (``cell_start`` has ``nx * ny + 2`` entries): they
+come last in cell order, and no neighbour visit reaches them, since :meth:`CellGrid.for_each_neighbor`
+walks real cells only.
+
 Owners of particle fields then permute them with :meth:`CellGrid.permute` so that the particles of
 each cell are contiguous in memory; after that a neighbour visit walks three contiguous ranges
 (one per column of the 3x3 cells).
@@ -48,8 +54,8 @@ class CellGrid:
         self.ny = max(1, int(math.ceil((hi[1] - lo[1]) / cell_size)))
         self.capacity = max(1, int(capacity))
         ncell = self.nx * self.ny
-        self.cell_count = ti.field(ti.i32, ncell)
-        self.cell_start = ti.field(ti.i32, ncell + 1)
+        self.cell_count = ti.field(ti.i32, ncell + 1)  # the last one: the parking cell
+        self.cell_start = ti.field(ti.i32, ncell + 2)
         self.cell_of = ti.field(ti.i32, self.capacity)
         self.order = ti.field(ti.i32, self.capacity)
         self.bad = ti.field(ti.i32, ())
@@ -61,29 +67,44 @@ class CellGrid:
         return ti.Vector([int(ti.floor((x[0] - self.lo[0]) / self.cell_size)),
                           int(ti.floor((x[1] - self.lo[1]) / self.cell_size))])
 
+    @ti.func
+    def _bin(self, i, xi):
+        ok = (xi[0] >= self.lo[0]) and (xi[0] <= self.hi[0]) and (xi[1] >= self.lo[1]) and (xi[1] <= self.hi[1])
+        if not ok:  # also catches NaN
+            ti.atomic_max(self.bad[None], i)
+            self.cell_of[i] = 0
+        else:
+            c = self.cell_coord(xi)
+            cx = ti.min(c[0], self.nx - 1)
+            cy = ti.min(c[1], self.ny - 1)
+            flat = cx * self.ny + cy
+            self.cell_of[i] = flat
+            ti.atomic_add(self.cell_count[flat], 1)
+
     @ti.kernel
     def _count(self, x: ti.template(), n: ti.i32):
         self.bad[None] = -1
         for c in self.cell_count:
             self.cell_count[c] = 0
         for i in range(n):
-            xi = x[i]
-            ok = (xi[0] >= self.lo[0]) and (xi[0] <= self.hi[0]) and (xi[1] >= self.lo[1]) and (xi[1] <= self.hi[1])
-            if not ok:  # also catches NaN
-                ti.atomic_max(self.bad[None], i)
-                self.cell_of[i] = 0
+            self._bin(i, x[i])
+
+    @ti.kernel
+    def _count_parked(self, x: ti.template(), tag: ti.template(), parked: ti.i32, n: ti.i32):
+        self.bad[None] = -1
+        for c in self.cell_count:
+            self.cell_count[c] = 0
+        for i in range(n):
+            if tag[i] == parked:
+                self.cell_of[i] = self.nx * self.ny
+                ti.atomic_add(self.cell_count[self.nx * self.ny], 1)
             else:
-                c = self.cell_coord(xi)
-                cx = ti.min(c[0], self.nx - 1)
-                cy = ti.min(c[1], self.ny - 1)
-                flat = cx * self.ny + cy
-                self.cell_of[i] = flat
-                ti.atomic_add(self.cell_count[flat], 1)
+                self._bin(i, x[i])
 
     @ti.kernel
     def _scan_scatter(self, n: ti.i32):
         ti.loop_config(serialize=True)
-        for c in range(self.nx * self.ny + 1):
+        for c in range(self.nx * self.ny + 2):
             if c == 0:
                 self.cell_start[0] = 0
             else:
@@ -97,11 +118,16 @@ class CellGrid:
             self.cell_count[c] += 1
             self.order[k] = i
 
-    def build(self, x, n: int, what: str = "particle"):
-        """Bin n particles of position field x. Raises DomainError if one is outside the domain."""
+    def build(self, x, n: int, what: str = "particle", parked=None):
+        """Bin n particles of position field x. Raises DomainError if one is outside the domain.
+        parked: (tag, value), an i32 field and the value that puts a particle into the parking cell
+        (wherever it is; no neighbour visit sees it)."""
         if n > self.capacity:
             raise ValueError(f"CellGrid capacity {self.capacity} < {n} particles")
-        self._count(x, n)
+        if parked is None:
+            self._count(x, n)
+        else:
+            self._count_parked(x, parked[0], int(parked[1]), n)
         bad = int(self.bad[None])
         if bad >= 0:
             raise DomainError(bad, x[bad], what)
