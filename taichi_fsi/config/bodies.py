@@ -42,8 +42,12 @@ class Shape:
 
 @dataclass(frozen=True)
 class Domain:
-    min: Vec2 = req("lower-left corner of the simulation domain; particles leaving it stop the run", "m")
+    min: Vec2 = req("lower-left corner of the simulation domain; a fluid particle leaving it is handled by "
+                    "outflow, a wall or solid particle leaving it stops the run", "m")
     max: Vec2 = req("upper-right corner of the simulation domain", "m")
+    outflow: str = opt("remove", "a fluid particle leaving the domain (spray over an open tank's wall): remove takes it "
+                       "out of the run and counts it (summary.json particles_removed, first_removal), stop ends the "
+                       "run as unstable, naming it", choices=("remove", "stop"))
 
     def validate(self, path):
         Box.validate(self, path)

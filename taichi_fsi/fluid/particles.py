@@ -6,6 +6,17 @@ order). Fluid particles come first in the layout (ids ``0 .. n_fluid-1``), then 
 solid bodies' particles (``solid_offset + k`` is particle k of the SolidSolver), which the fluid sees
 as a moving boundary.
 
+Outflow (``domain.outflow: remove``, the default): a fluid particle whose r* is outside the domain is
+taken out of the run at the step's rebuild (:meth:`ParticleSet.rebuild` with ``park``). The particle
+count is a compile-time constant of every kernel, so it is *parked*, not deleted: its kind becomes
+``GONE``, it sits still at :attr:`ParticleSet.park_at` (two grid cells below and left of the domain,
+where a neighbour visit finds no cell to walk) with zero velocity and pressure, and the grid bins it
+into its parking cell, which no neighbour visit reaches. Every pass that branches on the kind then
+sees a boundary particle without neighbours: IDLE, out of the solve, never anyone's neighbour; the
+fluid-only passes (correction, shifting, probes, checks) skip it, and snapshots leave it out.
+With ``stop`` (and for wall and solid particles always) a particle outside the domain is a
+DomainError.
+
 Volumes: every particle holds V = dx^2, a solid particle its own solid_dx^2 (``resolution.solid_dx``):
 :meth:`ParticleSet.volume` is the one place that decides it.
 """
@@ -23,6 +34,7 @@ class Kind(IntEnum):
     FLUID = 0
     WALL = 1
     SOLID = 2  # a solid body's particle, a moving boundary for the fluid
+    GONE = 3  # a fluid particle that left the domain (domain.outflow: remove), parked out of the run
 
 
 class PClass(IntEnum):
@@ -75,6 +87,11 @@ class ParticleSet:
         # wall index (layout id - n_fluid): a fluid particle in one of their cells is through the wall
         self.wall_inner = ti.field(ti.i32, max(self.n_wall, 1))
         self.grid = CellGrid(cfg.domain.min, cfg.domain.max, SUPPORT * self.h, n)
+        self.remove = cfg.domain.outflow == "remove"
+        cs = self.grid.cell_size
+        self.park_at = (self.grid.lo[0] - 2.0 * cs, self.grid.lo[1] - 2.0 * cs)
+        self.out = ti.field(ti.i32, ())  # the rebuild's parking: the largest slot of a fluid particle out
+        self.out_x = ti.Vector.field(2, float, ())  # its r*
         self.load_layout(cfg, fluid_layout, wall_layout)
 
     def load_layout(self, cfg, fl, wl):
@@ -144,11 +161,54 @@ class ParticleSet:
             else:
                 self.xs[i] = self.x[i]
 
-    def rebuild(self):
+    @ti.func
+    def _outside(self, xi):
+        """xi is finite and outside the domain (a non-finite position is no outflow: the grid's
+        DomainError names it)."""
+        lo, hi = self.grid.lo, self.grid.hi
+        inside = xi[0] >= lo[0] and xi[0] <= hi[0] and xi[1] >= lo[1] and xi[1] <= hi[1]
+        finite = ti.abs(xi[0]) < 1e30 and ti.abs(xi[1]) < 1e30
+        return finite and not inside
+
+    @ti.kernel
+    def _park(self) -> ti.i32:
+        """Park the fluid particles whose r* is outside the domain (Kind.GONE at park_at, v = p = 0);
+        returns their number, ``out`` / ``out_x`` the largest slot among them and its r* (the
+        particle a DomainError would name)."""
+        self.out[None] = -1
+        m = 0
+        for i in range(self.n):
+            if self.kind[i] == Kind.FLUID and self._outside(self.xs[i]):
+                ti.atomic_max(self.out[None], i)
+                m += 1
+        for i in range(self.n):
+            if self.kind[i] == Kind.FLUID and self._outside(self.xs[i]):
+                if i == self.out[None]:
+                    self.out_x[None] = self.xs[i]
+                at = ti.Vector([self.park_at[0], self.park_at[1]])
+                self.kind[i] = Kind.GONE
+                self.x[i] = at
+                self.xs[i] = at
+                self.v[i] = ti.Vector.zero(float, 2)
+                self.vb[i] = ti.Vector.zero(float, 2)
+                self.nb[i] = ti.Vector.zero(float, 2)
+                self.p[i] = 0.0
+                self.wet[i] = 0
+        return m
+
+    def rebuild(self, park=False):
         """Bin r* and permute the state into cell order; a particle outside the domain is a DomainError
-        naming it by its layout id."""
+        naming it by its layout id. With ``park`` (the step's rebuild under ``domain.outflow: remove``)
+        the fluid particles outside the domain are parked instead (see the module docstring); returns
+        (the number parked, (layout id, (x, y)) of the one a DomainError would have named, or None)."""
+        removed, first = 0, None
+        if park and self.remove and self.n_fluid:
+            removed = int(self._park())
+            if removed:
+                x = self.out_x[None]
+                first = (int(self.oid[int(self.out[None])]), (float(x[0]), float(x[1])))
         try:
-            self.grid.build(self.xs, self.n)
+            self.grid.build(self.xs, self.n, parked=(self.kind, Kind.GONE))
         except DomainError as e:
             k = int(self.oid[e.index])
             what = Kind(int(self.kind[e.index])).name.lower()
@@ -158,6 +218,11 @@ class ParticleSet:
                 k -= self.n_fluid
             raise DomainError(k, e.position, f"{what} particle") from None
         self.grid.permute(self.state, self.n)
+        return removed, first
+
+    def gone(self):
+        """Mask, in layout order, of the fluid particles taken out of the run (first n_fluid entries)."""
+        return self.numpy(self.kind)[:self.n_fluid] == int(Kind.GONE)
 
     # ---- host side ------------------------------------------------------------------------------
     def ordered(self):

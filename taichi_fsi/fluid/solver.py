@@ -3,6 +3,7 @@
 With r^n, u^n the state at the start of a step of dt:
 
 1. predict ``r* = r^n + dt u^n``, bin r* and permute the state into cell order   :mod:`.particles`  eq. [15]
+   (``domain.outflow: remove``: the fluid particles outside the domain are parked out of the run)
 2. div r, the correction matrix, the classes at r*, and u*                       :mod:`.surface`,
                                                                                  :mod:`.viscosity`  eqs. [3, 11, 13, 14, 16, 21]
 3. the PPE's rows and right-hand side                                            :mod:`.ppe`        eqs. [12, 17, 20]
@@ -22,7 +23,7 @@ import taichi as ti
 from ..timestep import fluid_dt, free_fall_speed
 from .coarse import TwoLevel
 from .correction import Correction
-from .particles import ParticleSet, pad
+from .particles import Kind, ParticleSet, pad
 from .pcg import PCG, Jacobi
 from .ppe import PressurePoisson
 from .queries import FluidQueries
@@ -110,9 +111,12 @@ class FluidSolver:
             self.ppe.extrapolate_walls()
 
     def step(self, dt: float) -> dict:
+        """One projection step of dt. Returns the PCG's record, the stage timers, and the outflow:
+        ``removed`` (fluid particles taken out in this step) and ``removed_first`` ((layout id, (x, y))
+        of one of them, the one ``domain.outflow: stop`` would name, or None)."""
         t0 = time.perf_counter()
         self.ps.predict(dt)
-        self.ps.rebuild()
+        removed, first = self.ps.rebuild(park=True)
         t1 = time.perf_counter()
         self.prepare(dt)
         t2 = time.perf_counter()
@@ -130,7 +134,8 @@ class FluidSolver:
         if self.visc.turbulent:
             self.visc.nu_t_max = float(self.visc.nu_t_top[None])
         tm = {"fluid_rebuild": t1 - t0, "fluid_prepare": t2 - t1, "fluid_pcg": t3 - t2, "fluid_correct": t4 - t3}
-        self.last_stats = {"pcg_iters": iters, "pcg_converged": ok, "pcg_residual": rel, "timers": tm}
+        self.last_stats = {"pcg_iters": iters, "pcg_converged": ok, "pcg_residual": rel, "timers": tm,
+                           "removed": removed, "removed_first": first}
         return self.last_stats
 
     # ---- time step, checkpoint ------------------------------------------------------------------
@@ -157,11 +162,14 @@ class FluidSolver:
 
     # ---- queries --------------------------------------------------------------------------------
     def snapshot(self) -> dict:
+        """Numpy copies in layout order; "fluid" holds the particles still in the run (the removed
+        ones, domain.outflow: remove, are left out)."""
         ps = self.ps
         inv = ps.ordered()
         get = lambda f: f.to_numpy()[:ps.n][inv]  # noqa: E731
         x, p = get(ps.x), get(ps.p)
-        f, wl = slice(0, ps.n_fluid), slice(ps.n_fluid, ps.solid_offset)
+        wl = slice(ps.n_fluid, ps.solid_offset)
+        f = np.flatnonzero(get(ps.kind)[:ps.n_fluid] != int(Kind.GONE))
         out = {"fluid": {"x": x[f], "v": get(ps.v)[f], "p": p[f], "cls": get(self.surface.cls)[f],
                          "div_r": get(self.surface.div_r)[f]},
                "wall": {"x": x[wl], "p": p[wl]}}
