@@ -5,8 +5,9 @@ Keys: the stepper's counters (``t``, ``steps``, ``substeps``, ``frame_index``, `
 ``wall_time``), the probe rows (``probe_rows``, ``probe_next_t``), the PCG record (``pcg_iters``,
 ``pcg_not_converged``), the stability checks' state (``warnings``, ``wall_penetration_checks``,
 ``particle_energy_checks``, ``particle_energy_max_ratio``, ``energy_budget``, ``y_ref``; NaN for an
-unset budget or reference), and each solver's integrated state: ``<solver>/<field>`` for its
-``state_fields()`` (Taichi fields, saved whole, in their current particle order) and
+unset budget or reference), the outflow's record (``particles_removed``, ``first_removal``: t, step,
+x, y, particle, all NaN before the first), and each solver's integrated state: ``<solver>/<field>``
+for its ``state_fields()`` (Taichi fields, saved whole, in their current particle order) and
 ``<solver>/scalar/<name>`` for its ``state_scalars()``, with <solver> ``fluid`` or ``solid``.
 """
 import numpy as np
@@ -14,6 +15,7 @@ import numpy as np
 from . import output as io
 
 CHECKPOINT = "checkpoint.npz"
+REMOVAL_KEYS = ("t", "step", "x", "y", "particle")  # Simulation.first_removal
 
 
 def _solvers(sim):
@@ -37,7 +39,10 @@ def save_checkpoint(sim, path):
           # the runaway-energy check's budget, set at its first check (a resumed run must not re-set it)
           "energy_budget": np.float64(np.nan if mon.energy_budget is None else mon.energy_budget),
           "y_ref": np.asarray(np.full(2, np.nan) if mon.y_ref is None else mon.y_ref, float),
-          "wall_time": np.float64(sim.wall_time)}
+          "wall_time": np.float64(sim.wall_time),
+          "particles_removed": np.int64(sim.particles_removed),
+          "first_removal": np.asarray([np.nan] * 5 if sim.first_removal is None else
+                                      [sim.first_removal[k] for k in REMOVAL_KEYS], float)}
     for name, part in _solvers(sim):
         for k, f in part.state_fields().items():
             st[f"{name}/{k}"] = f.to_numpy()
@@ -70,6 +75,11 @@ def load_checkpoint(sim, path):
         y = np.asarray(d["y_ref"], float)
         mon.y_ref = None if np.isnan(y).any() else y
     sim.wall_time = float(d["wall_time"])
+    if "particles_removed" in d.files:  # a checkpoint without them: nothing had left the domain
+        sim.particles_removed = int(d["particles_removed"])
+        fr = np.asarray(d["first_removal"], float)
+        sim.first_removal = None if np.isnan(fr).any() else {
+            k: (int(v) if k in ("step", "particle") else float(v)) for k, v in zip(REMOVAL_KEYS, fr)}
     for name, part in _solvers(sim):
         for k, f in part.state_fields().items():
             f.from_numpy(d[f"{name}/{k}"])

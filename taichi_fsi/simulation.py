@@ -90,6 +90,8 @@ class Simulation:
         self.pcg_iters = []
         self.pcg_not_converged = 0
         self.last_dt = None
+        self.particles_removed = 0  # fluid particles that left the domain (domain.outflow: remove)
+        self.first_removal = None  # {"t", "step", "x", "y", "particle"} of the first one out
         self.solid = None
         self.fluid = None
         if cfg.has_solid:
@@ -169,6 +171,8 @@ class Simulation:
             for k, v in stats.get("timers", {}).items():
                 self.timers[k] += v
             self.timers["fluid"] += time.perf_counter() - t0
+            if stats.get("removed"):
+                self._removed(stats["removed"], stats["removed_first"])
             self.pcg_iters.append(stats.get("pcg_iters", 0))
             if not stats.get("pcg_converged", True):
                 self.pcg_not_converged += 1
@@ -193,6 +197,14 @@ class Simulation:
         self.steps += 1
         self.last_dt = dt
         self.stability.after_step()
+
+    def _removed(self, count, first):
+        """Count the fluid particles the step took out of the run; the first one's step and time are
+        those a DomainError would give (the step's index and start), its place its r*."""
+        self.particles_removed += int(count)
+        if self.first_removal is None:
+            k, (x, y) = first
+            self.first_removal = {"t": self.t, "step": self.steps, "x": x, "y": y, "particle": k}
 
     # ---- data access (API) ----------------------------------------------------------------------
     def particles(self):
@@ -339,6 +351,7 @@ class Simulation:
             "warnings": list(self.warnings), "wall_penetration_checks": self.wall_penetration_checks,
             "particle_energy_checks": self.particle_energy_checks,
             "particle_energy_max_ratio": self.particle_energy_max_ratio,
+            "particles_removed": self.particles_removed, "first_removal": self.first_removal,
         }
 
     def write_outputs(self, summary):

@@ -5,7 +5,8 @@ Metrics: ``p_bottom_error`` (relative, time-mean over the last 10 % of the run),
 ``max_speed`` (largest fluid particle speed at the end) and ``max_speed_over_sqrt_gH``; with a
 ``fluid_max_speed`` probe also ``max_speed_run`` / ``max_speed_run_over_sqrt_gH`` (the largest over
 the whole run: the issue's "stays below"),
-``surface_rms`` (RMS height of the top particle layer about its mean, in dx), ``particles_lost``.
+``surface_rms`` (RMS height of the top particle layer about its mean, in dx), ``particles_lost`` (fluid
+particles out of the tank, those that left the domain included).
 Shifting ablation (issue 5, definitions in ``_surface_metrics``): ``p_bottom_noise`` (std of p_bottom
 about its centred 0.05 s moving average, in Pa; ``p_bottom_noise_rel`` the same over the theory;
 ``p_bottom_noise_settled`` the same from t = 0.05 s, after the start-up transient below),
@@ -63,7 +64,7 @@ def metrics(cfg, probes, sim):
         _, b = _water(cfg)
         inside = ((x[:, 0] > b.shape.box.min[0] - 1e-9) & (x[:, 0] < b.shape.box.max[0] + 1e-9)
                   & (x[:, 1] > b.shape.box.min[1] - 1e-9))
-        out["particles_lost"] = int(np.sum(~inside))
+        out["particles_lost"] = int(np.sum(~inside)) + int(getattr(sim, "particles_removed", 0))
         top = fl["cls"] == 2  # PClass.SURFACE
         if np.any(top):
             yt = x[top, 1]
