@@ -12,7 +12,7 @@ from typing import Dict, List
 
 import numpy as np
 
-from .config import Box, SceneConfig, lattice_count  # noqa: F401 (lattice_count: part of this module's API)
+from .config import Box, SceneConfig
 
 
 def continued_lattice(origin, b: Box, dx: float) -> np.ndarray:

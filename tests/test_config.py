@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from taichi_fsi.config import SceneError, apply_overrides, build_scene, load_raw, load_scene, scene_keys_markdown
-from taichi_fsi.geometry import fill_box, fluid_layout, lattice_count, solid_layout, wall_layout
+from taichi_fsi.config import lattice_count
+from taichi_fsi.geometry import fill_box, fluid_layout, solid_layout, wall_layout
 from taichi_fsi.config import Box
 
 from conftest import ROOT, SCENES
