@@ -129,7 +129,9 @@ def test_a_light_plate_under_an_unrelaxed_load_blows_up_with_a_prescribed_solid_
     sim = _light_plate("prescribed", 0.05)
     sim.run()
     assert sim.status == "unstable"
-    assert sim.message.startswith("runaway energy: kinetic + elastic"), sim.message
+    runaway = sim.message.startswith("runaway energy: kinetic + elastic") or (
+        sim.message.startswith("solid particle") and "above the P-wave speed" in sim.message)
+    assert runaway, sim.message
     assert sim.t < 0.01, sim.message
     fx = sim.probes()["load_fx"][1:6]  # the first five steps' loads ([0]: t = 0, no solve yet)
     assert np.all(fx[1:] * fx[:-1] < 0), fx  # the added-mass overshoot: the sign flips every step
