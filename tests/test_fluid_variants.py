@@ -21,13 +21,15 @@ def _tank(fluid_solver):
 
 
 def _residual_acceleration(fs, dt=1e-4, wall_factor=1.0):
-    """|u^{n+1}| / (g dt) of every fluid particle after one correction of the initial hydrostatic
-    pressure (u^n = 0, u* = g dt), the walls' pressure scaled by wall_factor first: 0 where -grad P / rho
-    balances g."""
+    """|u^{n+1}| / (g dt) of every fluid particle after one correction of the hydrostatic pressure
+    P = rho g (H - dx/2 - y) (zero on the top row, where the free surface's P = 0 sits; the walls at that
+    field, floored at 0, times wall_factor), u^n = 0, u* = g dt: 0 where -grad P / rho balances g."""
     from taichi_fsi.fluid import Kind
     ps = fs.ps
-    p = ps.p.to_numpy()
-    p[ps.kind.to_numpy() != int(Kind.FLUID)] *= wall_factor
+    x = ps.x.to_numpy()
+    p = 1000.0 * 9.81 * (H - 0.5 * DX - x[:, 1])
+    wall = ps.kind.to_numpy() != int(Kind.FLUID)
+    p[wall] = wall_factor * np.maximum(p[wall], 0.0)
     ps.p.from_numpy(p)
     fs.surface.geometry(dt)
     fs.surface.classify_boundary()
