@@ -1,6 +1,9 @@
 """Initial particle layouts from the scene's shapes (numpy, set-up only).
 
-A ``box`` is filled at the lattice points ``min + (i + 1/2) dx`` that lie inside it. A wall
+A ``box`` is filled at the lattice points ``min + (i + 1/2) dx`` that lie inside it; a ``circle`` or
+``polygon`` on the same rule, the lattice ``bounds.min + (i + 1/2) dx`` of its enclosing rectangle,
+keeping the points whose centre is inside the shape (distance to the centre, the even-odd rule). A
+polygon that is a rectangle is filled as that box. A wall
 ``box_outline`` names a tank's inner faces; its ``layers`` rows of wall particles sit outside them
 (the floor and top rows span the corners). A solid's ``clamp`` box adds particles held at U = 0;
 wall particles inside a clamp (by dx/4 or more) give way to the clamp's.
@@ -12,7 +15,10 @@ from typing import Dict, List
 
 import numpy as np
 
-from .config import Box, SceneConfig, lattice_count  # noqa: F401 (lattice_count: part of this module's API)
+from .config import Box, SceneConfig, Shape, lattice_count
+
+__all__ = ["Layout", "continued_lattice", "fill_box", "fill_shape", "fluid_layout", "inside_polygon", "inside_shape",
+           "lattice_count", "outline_layers", "solid_layout", "wall_layout"]
 
 
 def continued_lattice(origin, b: Box, dx: float) -> np.ndarray:
@@ -35,6 +41,40 @@ def continued_lattice(origin, b: Box, dx: float) -> np.ndarray:
 def fill_box(b: Box, dx: float) -> np.ndarray:
     """The lattice b.min + (i + 1/2) dx inside b (its own lattice)."""
     return continued_lattice(b.min, b, dx)
+
+
+def inside_polygon(x: np.ndarray, points) -> np.ndarray:
+    """Which points of x (n, 2) lie inside the polygon (even-odd rule: a ray towards +x crosses its
+    edges an odd number of times; a point on an edge may fall either side)."""
+    px, py = x[:, 0], x[:, 1]
+    inside = np.zeros(len(x), bool)
+    pts = [tuple(map(float, p)) for p in points]
+    for (x1, y1), (x2, y2) in zip(pts, pts[-1:] + pts[:-1]):
+        straddles = (y1 > py) != (y2 > py)  # a horizontal edge never straddles
+        t = np.where(straddles, (py - y1) / np.where(y2 != y1, y2 - y1, 1.0), 0.0)
+        inside ^= straddles & (px < x1 + t * (x2 - x1))
+    return inside
+
+
+def inside_shape(shape: Shape, x: np.ndarray) -> np.ndarray:
+    """Which points of x (n, 2) lie inside a box, circle or polygon (strictly, for a box)."""
+    x = np.asarray(x, float).reshape(-1, 2)
+    if shape.kind in ("box", "box_outline"):
+        return _inside(x, shape.bounds(), 0.0)
+    if shape.kind == "circle":
+        c, r = shape.circle.center, shape.circle.radius
+        return (x[:, 0] - c[0]) ** 2 + (x[:, 1] - c[1]) ** 2 < r * r
+    return inside_polygon(x, shape.polygon.points)
+
+
+def fill_shape(shape: Shape, dx: float) -> np.ndarray:
+    """The lattice points of a box, circle or polygon: bounds.min + (i + 1/2) dx inside its bounds whose
+    centre is inside the shape."""
+    if shape.kind == "box":
+        return fill_box(shape.box, dx)
+    b = shape.bounds()
+    x = continued_lattice(b.min, b, dx)
+    return x[inside_shape(shape, x)]
 
 
 def _rect_points(x0, y0, x1, y1, dx):
@@ -88,7 +128,7 @@ def fluid_layout(cfg: SceneConfig) -> Layout:
     names = list(cfg.fluids)
     pieces = []
     for i, b in enumerate(cfg.fluids.values()):
-        x = fill_box(b.shape.box, dx)
+        x = fill_shape(b.shape, dx)
         if b.jitter > 0:
             rng = np.random.default_rng(b.jitter_seed)
             x = x + rng.uniform(-b.jitter, b.jitter, x.shape) * dx
@@ -97,18 +137,21 @@ def fluid_layout(cfg: SceneConfig) -> Layout:
 
 
 def solid_layout(cfg: SceneConfig) -> Layout:
-    """Solid particles (at resolution.solid_dx): each body's box plus its clamp box; extra['clamped']
-    flags clamp particles."""
+    """Solid particles (at resolution.solid_dx): each body's shape plus its clamp box, on the body's
+    lattice; extra['clamped'] flags clamp particles."""
     dx = cfg.solid_dx
     names = list(cfg.solids)
     pieces = []
     for i, s in enumerate(cfg.solids.values()):
-        body = fill_box(s.shape.box, dx)
-        clamp_pts = continued_lattice(s.shape.box.min, s.clamp.box, dx) if s.clamp is not None else np.zeros((0, 2))
+        body = fill_shape(s.shape, dx)
+        clamp_pts = continued_lattice(s.shape.bounds().min, s.clamp.box, dx) if s.clamp is not None else np.zeros((0, 2))
         if len(clamp_pts):  # a clamp overlapping the body itself: the body's particles there are clamped
             inb = _inside(body, s.clamp.box, -1e-9 * dx)
-            # on the same lattice, a clamp point strictly inside the body's box is a body particle
-            clamp_pts = clamp_pts[~_inside(clamp_pts, s.shape.box, -1e-9 * dx)]
+            # on the same lattice, a clamp point strictly inside the body's shape is a body particle
+            if s.shape.kind == "box":
+                clamp_pts = clamp_pts[~_inside(clamp_pts, s.shape.box, -1e-9 * dx)]
+            else:
+                clamp_pts = clamp_pts[~inside_shape(s.shape, clamp_pts)]
             clamped = np.concatenate([inb, np.ones(len(clamp_pts), bool)])
         else:
             clamped = np.zeros(len(body), bool)
@@ -124,10 +167,10 @@ def wall_layout(cfg: SceneConfig) -> Layout:
     clamps = [s.clamp.box for s in cfg.solids.values() if s.clamp is not None]
     pieces = []
     for i, w in enumerate(cfg.walls.values()):
-        if w.shape.kind == "box":
-            x = fill_box(w.shape.box, dx)
-        else:
+        if w.shape.kind == "box_outline":
             x = outline_layers(w.shape.box_outline, dx, w.layers, w.open_top)
+        else:  # a filled wall: box, circle, polygon
+            x = fill_shape(w.shape, dx)
         for c in clamps:
             # only the wall particles a quarter spacing or more inside the clamp box give way: with a
             # margin outside it, a clamp off the wall's lattice (the baffle's faces at x = 0.286 and

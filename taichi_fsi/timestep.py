@@ -21,7 +21,7 @@ import math
 def free_fall_speed(cfg) -> float:
     """sqrt(2 g H) of the tallest fluid block (1e-3 m/s without gravity): the speed floor of dt_F."""
     g = math.hypot(*cfg.gravity)
-    height = max(b.shape.box.max[1] - b.shape.box.min[1] for b in cfg.fluids.values())
+    height = max(b.shape.bounds().max[1] - b.shape.bounds().min[1] for b in cfg.fluids.values())
     return math.sqrt(2.0 * g * height) if g > 0 else 1e-3
 
 

@@ -32,10 +32,10 @@ PRIMARY = "Koshizuka & Oka 1996 (exp.)"
 
 def scales(cfg):
     b = next(iter(cfg.fluids.values()))
-    a = b.shape.box.max[0] - b.shape.box.min[0]
+    a = b.shape.bounds().max[0] - b.shape.bounds().min[0]
     g = float(np.hypot(*cfg.gravity))
-    x0 = b.shape.box.min[0]
-    w = next(iter(cfg.walls.values())).shape.rect
+    x0 = b.shape.bounds().min[0]
+    w = next(iter(cfg.walls.values())).shape.bounds()
     return a, g, x0, (w.max[0] - x0) / a
 
 

@@ -75,7 +75,7 @@ def noise(T, p, w=LEVEL_WINDOW, width=NOISE_WIDTH):
 
 def scales(cfg):
     b = next(iter(cfg.fluids.values()))
-    H = b.shape.box.max[1] - b.shape.box.min[1]
+    H = b.shape.bounds().max[1] - b.shape.bounds().min[1]
     g = float(np.hypot(*cfg.gravity))
     return H, g, b.density
 

@@ -30,8 +30,8 @@ def _water(cfg):
 def theory(cfg):
     _, b = _water(cfg)
     g = float(np.hypot(*cfg.gravity))
-    H = b.shape.box.max[1] - b.shape.box.min[1]
-    y = cfg.probes["p_bottom"].at[1] - b.shape.box.min[1]
+    H = b.shape.bounds().max[1] - b.shape.bounds().min[1]
+    y = cfg.probes["p_bottom"].at[1] - b.shape.bounds().min[1]
     return b.density * g * (H - y), g, H
 
 
@@ -61,8 +61,8 @@ def metrics(cfg, probes, sim):
         out["max_speed_over_sqrt_gH"] = float(speed.max() / np.sqrt(g * H))
         x = fl["x"]
         _, b = _water(cfg)
-        inside = ((x[:, 0] > b.shape.box.min[0] - 1e-9) & (x[:, 0] < b.shape.box.max[0] + 1e-9)
-                  & (x[:, 1] > b.shape.box.min[1] - 1e-9))
+        inside = ((x[:, 0] > b.shape.bounds().min[0] - 1e-9) & (x[:, 0] < b.shape.bounds().max[0] + 1e-9)
+                  & (x[:, 1] > b.shape.bounds().min[1] - 1e-9))
         out["particles_lost"] = int(np.sum(~inside))
         top = fl["cls"] == 2  # PClass.SURFACE
         if np.any(top):

@@ -40,7 +40,7 @@ def theory(cfg, body=None):
     name = body or next(iter(cfg.solids))
     s = cfg.solids[name]
     m = s.material
-    box = s.shape.box
+    box = s.shape.bounds()
     iv = s.initial_velocity
     cm = iv.cantilever_mode if iv is not None and iv.kind == "cantilever_mode" else None
     kL = cm.kL if cm is not None else 1.875

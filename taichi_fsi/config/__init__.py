@@ -19,9 +19,10 @@ Loading is two-phase:
 
 Every failure raises :class:`SceneError` whose message names the key path, the value and the rule.
 """
-from .bodies import (Box, CantileverMode, Domain, FluidBlock, InitialVelocity, Material, NoVelocity, Resolution,
-                     Shape, SolidBlock, TimeConfig, UniformVelocity, WallBlock, lattice_count)
-from .checks import body_rects
+from .bodies import (Box, CantileverMode, Circle, Domain, FluidBlock, InitialVelocity, Material, NoVelocity, Polygon,
+                     Resolution, Shape, SolidBlock, TimeConfig, UniformVelocity, WallBlock, lattice_count,
+                     polygon_area, segments_meet)
+from .checks import body_pieces, body_rects
 from .fields import (SceneError, Vec2, at_least_one, cfl_range, jitter_range, nonnegative, opt, poisson_range,
                      positive, req, unit_interval_open)
 from .keys_doc import scene_keys_markdown
@@ -32,11 +33,12 @@ from .solvers import (ArtificialViscosity, CouplingConfig, FluidSolverConfig, Fr
                       ShiftingConfig, SolidSolverConfig, TurbulenceConfig)
 
 __all__ = [
-    "ArtificialViscosity", "Box", "CantileverMode", "CouplingConfig", "Domain", "FluidBlock", "FluidSolverConfig",
+    "ArtificialViscosity", "Box", "CantileverMode", "Circle", "CouplingConfig", "Domain", "FluidBlock", "FluidSolverConfig",
     "FreeSurfaceConfig", "InitialVelocity", "Material", "NoVelocity", "OutputConfig", "PCGConfig",
-    "PRESSURE_PROBE_METHODS", "PROBE_KINDS", "Probe", "RENDER_FIELDS", "Resolution", "SceneConfig", "SceneError",
+    "Polygon", "PRESSURE_PROBE_METHODS", "PROBE_KINDS", "Probe", "RENDER_FIELDS", "Resolution", "SceneConfig", "SceneError",
     "Shape", "ShiftingConfig", "SolidBlock", "SolidSolverConfig", "StabilityConfig", "TimeConfig",
-    "TurbulenceConfig", "UniformVelocity", "Vec2", "WallBlock", "apply_overrides", "at_least_one", "body_rects",
+    "TurbulenceConfig", "UniformVelocity", "Vec2", "WallBlock", "apply_overrides", "at_least_one", "body_pieces", "body_rects",
     "build_scene", "cfl_range", "jitter_range", "lattice_count", "load_raw", "load_scene", "nonnegative", "opt",
-    "poisson_range", "positive", "req", "resolved_dict", "scene_keys_markdown", "unit_interval_open",
+    "poisson_range", "polygon_area", "positive", "req", "resolved_dict", "scene_keys_markdown", "segments_meet",
+    "unit_interval_open",
 ]

@@ -5,7 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Optional
+from typing import List, Optional
 
 from .fields import (SceneError, Vec2, at_least_one, cfl_range, jitter_range, nonnegative, opt, poisson_range,
                      positive, req)
@@ -24,20 +24,121 @@ class Box:
 
 
 @dataclass(frozen=True)
+class Circle:
+    """A disc given by its centre and radius."""
+    center: Vec2 = req("centre", "m")
+    radius: float = req("radius; more than the body's lattice spacing (resolution.dx, a solid's solid_dx)", "m",
+                        positive)
+
+
+def _orient(a, b, c) -> float:
+    """Twice the signed area of the triangle a, b, c (> 0: counter-clockwise)."""
+    return (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+
+
+def _on_segment(a, b, p, tol) -> bool:
+    """p (collinear with a, b) lies on the segment a-b."""
+    return (min(a[0], b[0]) - tol <= p[0] <= max(a[0], b[0]) + tol
+            and min(a[1], b[1]) - tol <= p[1] <= max(a[1], b[1]) + tol)
+
+
+def segments_meet(a, b, c, d, tol: float = 0.0) -> bool:
+    """The closed segments a-b and c-d have a point in common (a crossing, a touch or a collinear overlap)."""
+    d1, d2, d3, d4 = _orient(c, d, a), _orient(c, d, b), _orient(a, b, c), _orient(a, b, d)
+    if ((d1 > tol and d2 < -tol) or (d1 < -tol and d2 > tol)) and ((d3 > tol and d4 < -tol) or (d3 < -tol and d4 > tol)):
+        return True
+    return ((abs(d1) <= tol and _on_segment(c, d, a, tol)) or (abs(d2) <= tol and _on_segment(c, d, b, tol))
+            or (abs(d3) <= tol and _on_segment(a, b, c, tol)) or (abs(d4) <= tol and _on_segment(a, b, d, tol)))
+
+
+def polygon_area(points) -> float:
+    """Signed area of the polygon (shoelace; > 0 for counter-clockwise points)."""
+    n = len(points)
+    return 0.5 * sum(points[i][0] * points[(i + 1) % n][1] - points[(i + 1) % n][0] * points[i][1] for i in range(n))
+
+
+@dataclass(frozen=True)
+class Polygon:
+    """A simple polygon: its corners in order, either orientation, the last joined to the first."""
+    points: List[Vec2] = req("corners [[x, y], ...] in order (clockwise or counter-clockwise; the last joins the "
+                             "first): 3 or more, a non-zero area, no two edges crossing or touching", "m")
+
+    def validate(self, path):
+        pts, n = self.points, len(self.points)
+        where = f"{path}.points"
+        if n < 3:
+            raise SceneError(f"{where}: {n} points; a polygon needs 3 or more")
+        xs, ys = [p[0] for p in pts], [p[1] for p in pts]
+        size = max(max(xs) - min(xs), max(ys) - min(ys))
+        for i in range(n):
+            a, b = pts[i], pts[(i + 1) % n]
+            if math.hypot(b[0] - a[0], b[1] - a[1]) <= 1e-12 * size:
+                raise SceneError(f"{where}[{i}] = {list(a)}: the same point as its successor; a polygon's "
+                                 f"consecutive corners must differ")
+        tol = 1e-12 * size * size
+        for i in range(n):
+            a, b = pts[i], pts[(i + 1) % n]
+            for j in range(i + 1, n):
+                c, d = pts[j], pts[(j + 1) % n]
+                if j == i + 1 or (i == 0 and j == n - 1):  # adjacent edges: they may share their one corner only
+                    far = d if j == i + 1 else c  # the other edge's corner that is not the shared one
+                    near = a if j == i + 1 else b  # this edge's corner that is not the shared one
+                    if (abs(_orient(a, b, far)) <= tol and _on_segment(a, b, far, tol)) or (
+                            abs(_orient(c, d, near)) <= tol and _on_segment(c, d, near, tol)):
+                        raise SceneError(f"{where}: edges {i} and {j} fold back onto each other; a polygon must "
+                                         f"be simple (no self-crossing)")
+                    continue
+                if segments_meet(a, b, c, d, tol):
+                    raise SceneError(f"{where}: edge {i} ({list(a)} -> {list(b)}) crosses edge {j} "
+                                     f"({list(c)} -> {list(d)}); a polygon must be simple (no self-crossing)")
+        if abs(polygon_area(pts)) <= 1e-12 * size * size:
+            raise SceneError(f"{where}: the polygon has zero area; its points must enclose a region")
+
+
+@dataclass(frozen=True)
 class Shape:
     """Exactly one of the shape kinds."""
     _one_of = True
     box: Optional[Box] = opt(None, "filled rectangle: particles at lattice points min + (i + 1/2) dx")
     box_outline: Optional[Box] = opt(
         None, "a tank: the rectangle gives the inner faces; wall layers are placed outside them (walls only)")
+    circle: Optional[Circle] = opt(
+        None, "filled disc: the lattice points bounds.min + (i + 1/2) dx (bounds the enclosing square) whose centre "
+        "is inside the circle")
+    polygon: Optional[Polygon] = opt(
+        None, "filled simple polygon: the lattice points bounds.min + (i + 1/2) dx (bounds the enclosing rectangle) "
+        "inside it; a wall polygon is a thick wall of those particles (a sloping beach: give it 3 or more "
+        "particle rows under the slope)")
 
     @property
     def kind(self) -> str:
-        return "box" if self.box is not None else "box_outline"
+        for f in dataclasses.fields(self):
+            if getattr(self, f.name) is not None:
+                return f.name
+        raise ValueError("a shape with no kind")  # the loader gives every shape exactly one
 
-    @property
-    def rect(self) -> Box:
-        return self.box if self.box is not None else self.box_outline
+    def bounds(self) -> Box:
+        """The enclosing axis-aligned rectangle (a box_outline's inner faces; its layers lie outside)."""
+        if self.box is not None:
+            return self.box
+        if self.box_outline is not None:
+            return self.box_outline
+        if self.circle is not None:
+            (cx, cy), r = self.circle.center, self.circle.radius
+            return Box(min=(cx - r, cy - r), max=(cx + r, cy + r))
+        xs, ys = [p[0] for p in self.polygon.points], [p[1] for p in self.polygon.points]
+        return Box(min=(min(xs), min(ys)), max=(max(xs), max(ys)))
+
+    def area(self) -> float:
+        """The region's exact area (box, circle, polygon; a box_outline has none of its own)."""
+        if self.circle is not None:
+            return math.pi * self.circle.radius ** 2
+        if self.polygon is not None:
+            return abs(polygon_area(self.polygon.points))
+        if self.box is not None:
+            b = self.box
+            return (b.max[0] - b.min[0]) * (b.max[1] - b.min[1])
+        raise ValueError("a box_outline has no area of its own")
 
 
 @dataclass(frozen=True)
@@ -74,10 +175,11 @@ class TimeConfig:
 
 @dataclass(frozen=True)
 class FluidBlock:
-    shape: Shape = req("region filled with fluid particles (box)")
+    shape: Shape = req("region filled with fluid particles (box, circle or polygon)")
     density: float = opt(1000.0, "reference density rho", "kg/m^3", positive)
     dynamic_viscosity: float = opt(1.0e-3, "dynamic viscosity mu (nu = mu / rho)", "Pa s", nonnegative)
-    initial_pressure: str = opt("hydrostatic", "initial pressure: hydrostatic (rho g depth below the block top) or zero",
+    initial_pressure: str = opt("hydrostatic", "initial pressure: hydrostatic (rho g depth below the block top, its "
+                                "shape's highest point) or zero",
                                 choices=("hydrostatic", "zero"))
     jitter: float = opt(0.0, "a disordered start: each particle moved by a uniform random amount in [-jitter, jitter] dx "
                         "on each axis, seeded by jitter_seed (each particle stays inside its own lattice cell; 0 keeps "
@@ -87,9 +189,10 @@ class FluidBlock:
 
 @dataclass(frozen=True)
 class WallBlock:
-    shape: Shape = req("box_outline (a tank, layers outside the inner faces) or box (a rigid block)")
+    shape: Shape = req("box_outline (a tank, layers outside the inner faces), or a box, circle or polygon filled "
+                       "with wall particles (a rigid block, a cylinder, a sloping floor)")
     open_top: bool = opt(False, "box_outline only: leave the top face open")
-    layers: int = opt(3, "number of wall particle layers (3 fill the 2h = 2.4 dx support)", "", at_least_one)
+    layers: int = opt(3, "box_outline: number of wall particle layers (3 fill the 2h = 2.4 dx support)", "", at_least_one)
     velocity: Vec2 = opt([0.0, 0.0], "prescribed wall velocity seen by the pressure solve and viscosity (the wall does not move)", "m/s")
 
 
@@ -184,11 +287,12 @@ class InitialVelocity:
 
 @dataclass(frozen=True)
 class SolidBlock:
-    shape: Shape = req("region of the elastic body (box); its particles share the box's mass, density x box area, "
-                       "equally, also where the box is no multiple of solid_dx (their density is scaled to it, the "
-                       "moduli stay the material's)")
+    shape: Shape = req("region of the elastic body (box, circle or polygon); its particles share the shape's mass, "
+                       "density x shape area, equally, also where the box is no multiple of solid_dx or the "
+                       "lattice's area is not the circle's or polygon's (their density is scaled to it, the moduli "
+                       "stay the material's)")
     material: Material = req("elastic material")
-    clamp: Optional[Shape] = opt(None, "extra particles (box) held at U = 0; may lie inside a wall, whose particles there give way")
+    clamp: Optional[Shape] = opt(None, "extra particles (a box) held at U = 0; may lie inside a wall, whose particles there give way")
     initial_velocity: Optional[InitialVelocity] = opt(None, "initial velocity field (default: at rest)")
     damping: float = opt(0.0, "Rayleigh mass-proportional damping xi, eq. [45]", "1/s", nonnegative)
     clamp_condition: str = opt("fixed", "fixed: clamp particles keep U = 0 and carry stress (METHOD.md 4); mirror: they "
@@ -202,9 +306,14 @@ class SolidBlock:
         equally: each particle's density is the material's scaled by box area / (particles x solid_dx^2).
         A box that is no multiple of solid_dx keeps its mass: the 79 x 5 mm gate on a 2 mm lattice is
         2 x 39 particles, 3.12e-4 m^2 of lattice against 3.95e-4 m^2 of gate, so each particle weighs
-        1.266 times density x solid_dx^2. The moduli are the material's, so the body's stiffness is its
+        1.266 times density x solid_dx^2. A circle or polygon shares density x its exact area the same
+        way over the particles filled in it. The moduli are the material's, so the body's stiffness is its
         lattice's; its wave speeds follow the particle density."""
         b = self.shape.box
+        if b is None:  # a circle or polygon: its exact area over the lattice's
+            from ..geometry import fill_shape  # geometry reads this package: imported where it is used
+            n = len(fill_shape(self.shape, solid_dx))
+            return self.material.density * self.shape.area() / (n * solid_dx * solid_dx)
         ratio = 1.0
         for k in range(2):
             length = b.max[k] - b.min[k]

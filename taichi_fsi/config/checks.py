@@ -1,53 +1,76 @@
-"""Cross-checks of a converted scene: rules that span keys (shape kinds, unique names, bodies inside the
-domain and not overlapping, probes naming existing bodies, the time step)."""
+"""Cross-checks of a converted scene: rules that span keys (shape kinds and sizes, unique names, bodies
+inside the domain and not overlapping, probes naming existing bodies, the time step)."""
 from __future__ import annotations
 
+from .bodies import Box, Shape
 from .fields import SceneError, _fmt
 from .schema import SceneConfig
 
 _TOL = 1e-9  # relative / absolute slack of the geometric comparisons
 
 
-def body_rects(cfg: SceneConfig):
-    """Rectangles (xmin, ymin, xmax, ymax) each body occupies, for overlap and domain checks.
+def body_pieces(cfg: SceneConfig):
+    """The regions each body occupies, for overlap and domain checks: a body's shape, a tank
+    (box_outline) as the boxes of its wall layers.
 
-    Returns a list of (path, kind, name, rect, is_clamp)."""
+    Returns a list of (path, kind, name, shape, is_clamp, dx), dx the spacing of the body's lattice."""
     dx = cfg.dx
     out = []
     for name, b in cfg.fluids.items():
-        r = b.shape.rect
-        out.append((f"fluids.{name}", "fluid", name, (*r.min, *r.max), False))
+        out.append((f"fluids.{name}", "fluid", name, b.shape, False, dx))
     for name, w in cfg.walls.items():
-        r = w.shape.rect
-        if w.shape.kind == "box":
-            out.append((f"walls.{name}", "wall", name, (*r.min, *r.max), False))
-        else:
-            t = w.layers * dx
-            (x0, y0), (x1, y1) = r.min, r.max
-            out.append((f"walls.{name}", "wall", name, (x0 - t, y0 - t, x1 + t, y0), False))  # floor
-            out.append((f"walls.{name}", "wall", name, (x0 - t, y0, x0, y1), False))  # left
-            out.append((f"walls.{name}", "wall", name, (x1, y0, x1 + t, y1), False))  # right
-            if not w.open_top:
-                out.append((f"walls.{name}", "wall", name, (x0 - t, y1, x1 + t, y1 + t), False))
+        if w.shape.kind != "box_outline":
+            out.append((f"walls.{name}", "wall", name, w.shape, False, dx))
+            continue
+        r = w.shape.box_outline
+        t = w.layers * dx
+        (x0, y0), (x1, y1) = r.min, r.max
+        rects = [(x0 - t, y0 - t, x1 + t, y0), (x0 - t, y0, x0, y1), (x1, y0, x1 + t, y1)]  # floor, left, right
+        if not w.open_top:
+            rects.append((x0 - t, y1, x1 + t, y1 + t))
+        for a0, b0, a1, b1 in rects:
+            out.append((f"walls.{name}", "wall", name, Shape(box=Box(min=(a0, b0), max=(a1, b1))), False, dx))
     for name, s in cfg.solids.items():
-        r = s.shape.rect
-        out.append((f"solids.{name}", "solid", name, (*r.min, *r.max), False))
+        out.append((f"solids.{name}", "solid", name, s.shape, False, cfg.solid_dx))
         if s.clamp is not None:
-            c = s.clamp.rect
-            out.append((f"solids.{name}.clamp", "solid", name, (*c.min, *c.max), True))
+            out.append((f"solids.{name}.clamp", "solid", name, s.clamp, True, cfg.solid_dx))
+    return out
+
+
+def body_rects(cfg: SceneConfig):
+    """Rectangles (xmin, ymin, xmax, ymax) each body occupies (its pieces' bounds).
+
+    Returns a list of (path, kind, name, rect, is_clamp)."""
+    out = []
+    for path, kind, name, shape, is_clamp, _ in body_pieces(cfg):
+        b = shape.bounds()
+        out.append((path, kind, name, (*b.min, *b.max), is_clamp))
     return out
 
 
 def _check_shapes(cfg: SceneConfig):
-    """Fluid and solid bodies (and clamps) are boxes; the solid is no coarser than the fluid."""
-    for name, b in cfg.fluids.items():
-        if b.shape.kind != "box":
-            raise SceneError(f"fluids.{name}.shape: must be a box (box_outline is for walls)")
+    """Fluid and solid bodies are boxes, circles or polygons, clamps boxes; a circle's radius exceeds its
+    lattice's spacing and every circle or polygon holds a lattice point; the solid is no coarser than the
+    fluid."""
+    bodies = [(f"fluids.{n}", b.shape, cfg.dx) for n, b in cfg.fluids.items()]
+    bodies += [(f"walls.{n}", w.shape, cfg.dx) for n, w in cfg.walls.items()]
+    bodies += [(f"solids.{n}", s.shape, cfg.solid_dx) for n, s in cfg.solids.items()]
+    for path, shape, _ in bodies:
+        if shape.kind == "box_outline" and not path.startswith("walls."):
+            raise SceneError(f"{path}.shape: must be a box, circle or polygon (box_outline is for walls)")
     for name, s in cfg.solids.items():
-        if s.shape.kind != "box":
-            raise SceneError(f"solids.{name}.shape: must be a box")
         if s.clamp is not None and s.clamp.kind != "box":
             raise SceneError(f"solids.{name}.clamp: must be a box")
+    for path, shape, dx in bodies:
+        key = "resolution.solid_dx" if path.startswith("solids.") else "resolution.dx"
+        if shape.kind == "circle" and not shape.circle.radius > dx * (1 + _TOL):
+            raise SceneError(f"{path}.shape.circle.radius = {shape.circle.radius:g}: must be > {key} = {dx:g} "
+                             f"(a circle that small is no more than a particle or two)")
+        if shape.kind in ("circle", "polygon"):
+            from ..geometry import fill_shape  # geometry reads this package: imported where it is used
+            if len(fill_shape(shape, dx)) == 0:
+                raise SceneError(f"{path}.shape.{shape.kind}: holds no lattice point at {key} = {dx:g}; "
+                                 f"make it larger than the spacing")
     if cfg.fluids and cfg.solids and cfg.solid_dx > cfg.dx * (1 + _TOL):
         raise SceneError(f"resolution.solid_dx: {cfg.solid_dx:g} m is coarser than dx = {cfg.dx:g} m; the solid is a "
                          f"boundary of the fluid and would leave gaps in it: give solid_dx <= dx")
@@ -62,30 +85,49 @@ def _check_unique_names(cfg: SceneConfig):
             names[n] = section
 
 
-def _check_inside_domain(cfg: SceneConfig, rects):
+def _check_inside_domain(cfg: SceneConfig, pieces):
     (dx0, dy0), (dx1, dy1) = cfg.domain.min, cfg.domain.max
-    for path, _, _, (x0, y0, x1, y1), _ in rects:
+    for path, _, _, shape, _, _ in pieces:
+        (x0, y0), (x1, y1) = shape.bounds().min, shape.bounds().max
         if x0 < dx0 - _TOL or y0 < dy0 - _TOL or x1 > dx1 + _TOL or y1 > dy1 + _TOL:
             raise SceneError(f"{path}: occupies [{x0:g}, {x1:g}] x [{y0:g}, {y1:g}] (wall layers included), "
                              f"outside the domain [{dx0:g}, {dx1:g}] x [{dy0:g}, {dy1:g}]")
 
 
-def _check_no_overlap(cfg: SceneConfig, rects):
-    """No two bodies overlap by more than dx / 4 on both axes; a solid's clamp may lie inside a wall."""
+def _lattice_overlap(a, b):
+    """How many lattice points of piece a lie inside piece b's shape, and of b inside a's (pieces as
+    body_pieces gives them)."""
+    from ..geometry import fill_shape, inside_shape  # geometry reads this package: imported where it is used
+    _, _, _, sa, _, da = a
+    _, _, _, sb, _, db = b
+    return int(inside_shape(sb, fill_shape(sa, da)).sum()) + int(inside_shape(sa, fill_shape(sb, db)).sum())
+
+
+def _check_no_overlap(cfg: SceneConfig, pieces):
+    """No two bodies overlap: two boxes by more than dx / 4 on both axes; where a circle or polygon is one
+    of them, no lattice point of either lies inside the other. A solid's clamp may lie inside a wall."""
     eps = 0.25 * cfg.dx
-    for i in range(len(rects)):
-        for j in range(i + 1, len(rects)):
-            pa, ka, na, ra, ca = rects[i]
-            pb, kb, nb, rb, cb = rects[j]
+    for i in range(len(pieces)):
+        for j in range(i + 1, len(pieces)):
+            pa, ka, na, sa, ca, _ = pieces[i]
+            pb, kb, nb, sb, cb, _ = pieces[j]
             if na == nb:
                 continue
             if (ca and kb == "wall") or (cb and ka == "wall"):
                 continue  # a clamp may sit inside a wall
-            ox = min(ra[2], rb[2]) - max(ra[0], rb[0])
-            oy = min(ra[3], rb[3]) - max(ra[1], rb[1])
-            if ox > eps and oy > eps:
-                raise SceneError(f"{pa} overlaps {pb} over {ox:g} m x {oy:g} m; bodies may not overlap "
-                                 f"(only a solid's clamp may lie inside a wall)")
+            ra, rb = sa.bounds(), sb.bounds()
+            ox = min(ra.max[0], rb.max[0]) - max(ra.min[0], rb.min[0])
+            oy = min(ra.max[1], rb.max[1]) - max(ra.min[1], rb.min[1])
+            if sa.kind == "box" and sb.kind == "box":
+                if ox > eps and oy > eps:
+                    raise SceneError(f"{pa} overlaps {pb} over {ox:g} m x {oy:g} m; bodies may not overlap "
+                                     f"(only a solid's clamp may lie inside a wall)")
+            elif ox > 0 and oy > 0:
+                n = _lattice_overlap(pieces[i], pieces[j])
+                if n:
+                    raise SceneError(f"{pa} ({sa.kind}) overlaps {pb} ({sb.kind}): {n} lattice points of one lie "
+                                     f"inside the other; bodies may not overlap (only a solid's clamp may lie "
+                                     f"inside a wall)")
 
 
 def _check_probe(cfg: SceneConfig, name: str, p):
@@ -115,9 +157,9 @@ def cross_check(cfg: SceneConfig):
     """The rules that span keys; raises SceneError naming the key path, the value and the rule."""
     _check_shapes(cfg)
     _check_unique_names(cfg)
-    rects = body_rects(cfg)
-    _check_inside_domain(cfg, rects)
-    _check_no_overlap(cfg, rects)
+    pieces = body_pieces(cfg)
+    _check_inside_domain(cfg, pieces)
+    _check_no_overlap(cfg, pieces)
     for name, p in cfg.probes.items():
         _check_probe(cfg, name, p)
     if cfg.time.dt is not None and cfg.time.dt > cfg.time.end:

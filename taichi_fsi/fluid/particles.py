@@ -186,9 +186,9 @@ def initial_pressure(cfg, fl, x, rho, g):
     for i, b in enumerate(blocks):
         if b.initial_pressure == "hydrostatic":
             m = np.flatnonzero(fl.block == i)
-            p[m] = rho * g * (b.shape.box.max[1] - fl.x[m, 1])
+            p[m] = rho * g * (b.shape.bounds().max[1] - fl.x[m, 1])
     if len(x) > fl.n and any(b.initial_pressure == "hydrostatic" for b in blocks):
-        top = max(b.shape.box.max[1] for b in blocks)
+        top = max(b.shape.bounds().max[1] for b in blocks)
         p[fl.n:] = rho * g * np.clip(top - x[fl.n:, 1], 0.0, None)
     return p
 

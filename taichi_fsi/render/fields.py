@@ -98,7 +98,7 @@ def physical_range(cfg, field):
         return None
     g = float(np.hypot(*cfg.gravity))
     blocks = list(cfg.fluids.values())
-    heights = [b.shape.box.max[1] - b.shape.box.min[1] for b in blocks]
+    heights = [b.shape.bounds().max[1] - b.shape.bounds().min[1] for b in blocks]
     k = int(np.argmax(heights))
     H, rho = heights[k], blocks[k].density
     if g <= 0 or H <= 0:

@@ -218,7 +218,7 @@ def layout_snapshot(cfg):
     g = float(np.hypot(*cfg.gravity))
     fl, wl, sl = fluid_layout(cfg), wall_layout(cfg), solid_layout(cfg)
     if fl.n:
-        top = np.array([b.shape.box.max[1] for b in cfg.fluids.values()])[fl.block]
+        top = np.array([b.shape.bounds().max[1] for b in cfg.fluids.values()])[fl.block]
         rho = np.array([b.density for b in cfg.fluids.values()])[fl.block]
         parts["fluid"] = {"x": fl.x, "v": np.zeros_like(fl.x), "p": rho * g * (top - fl.x[:, 1]),
                           "cls": np.zeros(fl.n, np.int32), "div_r": np.full(fl.n, 2.0)}

@@ -135,7 +135,7 @@ def mirror_partners(cfg: SceneConfig, x, block, clamped):
     for bi, (name, s) in enumerate(cfg.solids.items()):
         if s.clamp is None or s.clamp_condition != "mirror":
             continue
-        b, c = s.shape.box, s.clamp.box
+        b, c = s.shape.bounds(), s.clamp.box
         tol = 1e-9 + 0.01 * dx
         faces = [(0, -1, c.max[0] <= b.min[0] + tol), (0, 1, c.min[0] >= b.max[0] - tol),
                  (1, -1, c.max[1] <= b.min[1] + tol), (1, 1, c.min[1] >= b.max[1] - tol)]
@@ -188,7 +188,7 @@ def initial_velocity(cfg: SceneConfig, x, block, clamped):
             v[sel] = iv.uniform.value
         elif kind == "cantilever_mode":
             cm = iv.cantilever_mode
-            box = s.shape.box
+            box = s.shape.bounds()
             length = cm.length if cm.length is not None else box.max[0] - box.min[0]
             xs = x[sel, 0] - box.min[0]  # from the clamp face: the shape's min x
             v[sel, 1] = cm.V0 * s.material.sound_speed * cantilever_mode_shape(xs, cm.kL, length)
