@@ -1,5 +1,5 @@
 """Cross-checks of a converted scene: rules that span keys (shape kinds and sizes, unique names, bodies
-inside the domain and not overlapping, probes naming existing bodies, the time step)."""
+inside the domain and not overlapping, probes naming existing bodies and inside the domain, the time step)."""
 from __future__ import annotations
 
 from .bodies import Box, Shape
@@ -153,6 +153,13 @@ def _check_probe(cfg: SceneConfig, name: str, p):
         raise SceneError(f"{path}.body: a {p.kind} probe takes no body")
 
 
+def _check_probe_inside_domain(cfg: SceneConfig, name: str, p):
+    (dx0, dy0), (dx1, dy1) = cfg.domain.min, cfg.domain.max
+    if p.at is not None and not (dx0 - _TOL <= p.at[0] <= dx1 + _TOL and dy0 - _TOL <= p.at[1] <= dy1 + _TOL):
+        raise SceneError(f"probes.{name}.at = {list(p.at)}: outside the domain [{dx0:g}, {dx1:g}] x "
+                         f"[{dy0:g}, {dy1:g}]; a probe reads a point of the domain")
+
+
 def cross_check(cfg: SceneConfig):
     """The rules that span keys; raises SceneError naming the key path, the value and the rule."""
     _check_shapes(cfg)
@@ -162,5 +169,6 @@ def cross_check(cfg: SceneConfig):
     _check_no_overlap(cfg, pieces)
     for name, p in cfg.probes.items():
         _check_probe(cfg, name, p)
+        _check_probe_inside_domain(cfg, name, p)
     if cfg.time.dt is not None and cfg.time.dt > cfg.time.end:
         raise SceneError(f"time.dt = {cfg.time.dt}: must not exceed time.end = {cfg.time.end}")
