@@ -29,9 +29,11 @@ COARSE = {
     "elastic_baffle": {"resolution.dx": 0.006, "resolution.solid_dx": 0.003},
     "oscillating_plate": {"resolution.dx": 0.004, "solids.plate.clamp.box.min": [-0.012, -0.01]},
     "walkthrough": {"resolution.dx": 0.01, "resolution.solid_dx": 0.0025},
+    "beach": {"resolution.dx": 0.01},  # its cylinder's radius 3 dx
 }
-# the README's walkthrough scene is a column against the left wall too; its post stays dry for these steps
-FLUID_ONLY = ["dam_break", "dam_break_dfsph", "dam_break_lobovsky", "hydrostatic", "walkthrough"]
+# the README's walkthrough scene is a column against the left wall too; its post stays dry for these steps;
+# so is the beach's: its cylinder (a circle wall, 7 dx from the column) and beach (a wall polygon) wait downstream
+FLUID_ONLY = ["dam_break", "dam_break_dfsph", "dam_break_lobovsky", "hydrostatic", "walkthrough", "beach"]
 STEPS = {"dam_break_elastic_gate": 30, "oscillating_plate": 20}  # the rest: 20; the baffle until its impact
 BAFFLE_IMPACT_WINDOW = 0.02  # s of contact stepped and checked after the water first loads the baffle
 
@@ -208,6 +210,36 @@ def test_a_fluid_scene_gains_no_more_kinetic_energy_than_the_potential_energy_it
     assert np.all(rec["kinetic"] <= 1.02 * released + 1e-12), np.round(rec["kinetic"] / released, 3)
     H = sim.cfg.fluids["water"].shape.box.max[1]
     assert rec["p_min"].min() > -0.05 * RHO * G * H, rec["p_min"].min() / (RHO * G * H)
+
+
+def test_the_beach_surge_passes_its_cylinder_and_climbs_its_beach_keeping_out_of_both():
+    """The beach (a circle wall and a wall polygon in the tank) at its coarse dx = 1 cm, stepped to 0.3 s
+    (321 steps), past what the 20 steps above see: at every step no fluid particle through a wall (the
+    cylinder's and the beach's particles among them) or out of the tank, a finite state and a converged
+    solve, and no more kinetic energy than the potential energy released (2 %). The surge passes the
+    cylinder (x 0.27-0.33 m) and climbs the 1:4 beach (from x = 0.4 m): its front beyond x = 0.6 m by
+    0.3 s (measured 0.73 m), no fluid particle nearer than dx / 2 to a wall particle at the end
+    (measured 0.67 dx) and none inside the cylinder."""
+    sim = Simulation.from_scene(SCENES / "beach.yaml", overrides=dict(COARSE["beach"]), render=False)
+    lo, hi, open_top = _tank(sim.cfg)
+    rec = {k: [] for k in ("through_wall", "outside", "health", "pcg_converged", "n_fluid", "kinetic", "potential",
+                           "p_min")}
+    x0 = sim.particles()["fluid"]["x"]
+    rec["n_fluid0"] = len(x0)
+    potential0 = RHO * sim.cfg.dx ** 2 * G * float(np.sum(x0[:, 1]))
+    while sim.t < 0.3 - 1e-12:
+        sim.step()
+        _fluid_record(sim, rec, lo, hi, open_top)
+    rec["t"] = [sim.t] * len(rec["n_fluid"])
+    _assert_water_kept(rec)
+    released = potential0 - np.asarray(rec["potential"])
+    assert np.all(np.asarray(rec["kinetic"]) <= 1.02 * released + 1e-12)
+    assert sim.fluid.query.front() > 0.6, sim.fluid.query.front()
+    x, w = sim.particles()["fluid"]["x"], sim.particles()["wall"]["x"]
+    near = np.sqrt(((x[:, None] - w[None]) ** 2).sum(-1)).min(axis=1)
+    assert near.min() > 0.5 * sim.cfg.dx, near.min() / sim.cfg.dx
+    cyl = sim.cfg.walls["cylinder"].shape.circle
+    assert np.all(np.hypot(*(x - np.asarray(cyl.center)).T) > cyl.radius)
 
 
 # ---- the coupled scenes -------------------------------------------------------------------------------
