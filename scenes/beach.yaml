@@ -15,6 +15,6 @@ walls:
 shifting: {wall_guard: 1.1}   # no shift closer than 1.1 dx to a wall particle: none into the cylinder's steps
 probes:
   front: {kind: fluid_front, body: water}
-  p_cylinder: {kind: pressure, at: [0.265, 0.07]}      # half a spacing before the cylinder's upstream face
+  p_cylinder: {kind: pressure, at: [0.265, 0.07]}      # half a spacing upstream of the cylinder's face
   runup: {kind: water_level, at: [0.6, 0.05]}          # water standing on the beach, over its surface there
 output: {every: 0.01, field: pressure, snapshots: [0.1, 0.2, 0.3, 0.4, 0.6, 0.8]}
