@@ -31,6 +31,7 @@ CASES = {
                                                            "coupling.ppe_solid": "prescribed",
                                                            "coupling.relaxation": 0.03}, 10),
     "elastic_baffle": ("elastic_baffle", {"resolution.dx": 0.006, "resolution.solid_dx": 0.003}, 15),
+    "beach": ("beach", {"resolution.dx": 0.01}, 15),
     "walkthrough": ("walkthrough", {"resolution.dx": 0.01, "resolution.solid_dx": 0.005}, 15),
     "oscillating_plate": ("oscillating_plate", {"resolution.dx": 0.004,
                                                 "solids.plate.clamp.box.min": [-0.012, -0.01]}, 10),
@@ -69,6 +70,10 @@ def main(argv=None):
         if a.mode == "record":
             np.savez(path, **got)
             print(f"{name}: recorded t = {float(got['t']):.6g} s, {len(got)} arrays")
+            continue
+        if not path.exists():
+            bad += 1
+            print(f"{name}: no reference {path} (record it first)")
             continue
         ref = np.load(path)
         moved = [k for k in ref.files if k not in got or not np.array_equal(ref[k], got[k])]
