@@ -90,13 +90,13 @@ def _plant_in_floor(sim, depth):
     return int(oid[k])
 
 
-@pytest.mark.parametrize("mode", ["warn", "stop"])
+@pytest.mark.parametrize("mode", ["warn", "stop", "off"])
 def test_a_fluid_particle_through_a_wall_row_is_reported_with_particle_and_position(tmp_path, mode):
     """Nothing else sees it (it never leaves the domain): a still tank has no such particle, nor
     one moved 0.15 dx past the floor's face (into the first row's cells, where the run-up along a
     wall brushes); one on top of a first-row particle is found, and one planted 1.2 dx deep, behind
     the first row, is named (warn: in summary.json,
-    the run goes on; stop: unstable)."""
+    the run goes on; stop: unstable; off: not checked, the run goes on with nothing reported)."""
     sim = Simulation.from_scene(TANK, overrides={**TANK_COARSE, "stability.wall_penetration": mode},
                                 out_dir=tmp_path, render=False)
     sim.run(until=0.05)
@@ -112,6 +112,9 @@ def test_a_fluid_particle_through_a_wall_row_is_reported_with_particle_and_posit
         assert s["status"] == "unstable"
         assert f"fluid particle {planted} at (" in s["message"] and "through a wall" in s["message"]
         assert "at step" in s["message"] and "t = " in s["message"]
+    elif mode == "off":
+        assert s["status"] == "ok", s["message"]
+        assert s["wall_penetration_checks"] == 0 and s["warnings"] == []
     else:
         assert s["status"] == "ok", s["message"]
         saved = json.loads((tmp_path / "summary.json").read_text())
