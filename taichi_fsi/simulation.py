@@ -24,7 +24,7 @@ from .geometry import fluid_layout, solid_layout, wall_layout
 from .neighbors import DomainError
 from .probes import ProbeSet
 from .stability import StabilityMonitor, UnstableError
-from .timestep import fluid_dt, fluid_dt_limits, free_fall_speed, outer_step, solid_p_wave_speed, solid_stable_dt
+from .timestep import fluid_dt_limits, free_fall_speed, outer_step, solid_p_wave_speed, solid_stable_dt
 
 __all__ = ["Simulation", "UnstableError", "estimated_limits", "planned_stages"]
 
@@ -56,7 +56,7 @@ def estimated_limits(cfg: SceneConfig):
         out["fluid_u_max_estimate"] = u_est
         out["fluid_dt_cfl"] = lim["cfl"]
         out["fluid_dt_viscous"] = lim.get("viscous", float("inf"))
-        out["fluid_dt"], nsub = outer_step(cfg, cfg.time.end, fluid_dt(cfg.time, cfg.h, u_est, 0.0, nu), dt_s)
+        out["fluid_dt"], nsub = outer_step(cfg, cfg.time.end, min(lim.values()), dt_s)
     if cfg.has_solid:
         rho = {n: s.particle_density(cfg.solid_dx) for n, s in cfg.solids.items()}
         out["solid_particle_density"] = rho

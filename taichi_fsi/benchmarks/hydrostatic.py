@@ -64,7 +64,7 @@ def metrics(cfg, probes, sim):
         _, b = _water(cfg)
         inside = ((x[:, 0] > b.shape.bounds().min[0] - 1e-9) & (x[:, 0] < b.shape.bounds().max[0] + 1e-9)
                   & (x[:, 1] > b.shape.bounds().min[1] - 1e-9))
-        out["particles_lost"] = int(np.sum(~inside)) + int(getattr(sim, "particles_removed", 0))
+        out["particles_lost"] = int(np.sum(~inside)) + sim.particles_removed
         top = fl["cls"] == 2  # PClass.SURFACE
         if np.any(top):
             yt = x[top, 1]
