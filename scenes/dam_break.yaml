@@ -15,9 +15,8 @@ walls:
     shape: {box_outline: {min: [0.0, 0.0], max: [0.584, 1.0]}}   # tall walls for the run-up jet
     open_top: true
 fluid_solver:
-  pcg: {tol: 1.0e-4, max_iter: 300}
+  pcg: {tol: 1.0e-4}
   free_surface: {blend: row}          # Skillen's row blend (docs/METHOD.md 7.3)
-shifting: {scheme: paper}            # METHOD.md 3 (docs/METHOD.md 7.5)
 probes:
   front: {kind: fluid_front, body: water}
   p_wall: {kind: pressure, at: [0.579, 0.01]}

@@ -15,9 +15,8 @@ walls:
     shape: {box_outline: {min: [0.0, 0.0], max: [4.0, 4.0]}}
     open_top: false
 fluid_solver:
-  pcg: {tol: 1.0e-4, max_iter: 300}
+  pcg: {tol: 1.0e-4}
   free_surface: {blend: row}          # as scenes/dam_break.yaml
-shifting: {scheme: paper}
 probes:
   front: {kind: fluid_front, body: water}
 output: {every: 0.02, frames: false, video: false}

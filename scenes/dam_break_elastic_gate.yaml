@@ -18,7 +18,7 @@ solids:
     clamp: {box: {min: [0.1, 0.079], max: [0.105, 0.085]}}
     material: {density: 1100, youngs_modulus: 12.0e6, poisson: 0.4}   # the particles carry the box's full mass
 fluid_solver:
-  pcg: {tol: 1.0e-4, max_iter: 500}
+  pcg: {tol: 1.0e-4}
   free_surface: {blend: row}          # Skillen's row blend (docs/METHOD.md 7.3)
 coupling: {ppe_solid: mobile, relaxation: 1.0}   # added mass in the solve, load unrelaxed (docs/METHOD.md 7.7)
 probes:
