@@ -3,8 +3,9 @@
 # periods validate runs; at S / d = 0.1 the piston at T = 0.8 s runs unstable at t = 3.49 s), period 1 s (kd = 1.0).
 # A wave gauge 0.5 m (2.5 depths) from the paddle reads the wave height before the far wall's reflection
 # comes back; taichi_fsi/benchmarks/wave_maker.py compares it with Biesel's linear transfer function.
-# The flap variant: --set "walls.paddle.motion={rotation: {center: [0.05, 0.0], amplitude: 0.025, period: 1.0}}"
-# (hinged on the floor, the same stroke 2 d tan(0.025) = 0.01 m at the water line).
+# The flap variant: --set "walls.paddle.motion={rotation: {center: [0.05, 0.0], amplitude: 0.05, period: 1.0}}"
+# (hinged on the floor, stroke 2 d tan(0.05) = 0.02 m at the water line: the flap sweeps half the piston's
+# volume, so the two make the same wave height).
 name: wave_maker
 benchmark: wave_maker
 domain: {min: [-0.05, -0.05], max: [2.05, 0.45]}

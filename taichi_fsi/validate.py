@@ -95,8 +95,10 @@ WAVE_QUICK = ("resolution.dx=0.015",)  # the tank's 3 layers inside the domain's
 
 
 def _flap(period):
-    """The wave maker's flap: hinged on the floor at the paddle's face, the piston's stroke at the water line."""
-    return f"walls.paddle.motion={{rotation: {{center: [0.05, 0.0], amplitude: 0.025, period: {period}}}}}"
+    """The wave maker's flap: hinged on the floor at the paddle's face, twice the piston's stroke at the water
+    line (S / d = 0.1): the flap sweeps half the piston's volume (Biesel's H / S 0.53 against 0.98 at kd = 1),
+    so the two make the same wave height, about one particle spacing."""
+    return f"walls.paddle.motion={{rotation: {{center: [0.05, 0.0], amplitude: 0.05, period: {period}}}}}"
 
 
 def _wave_makers():

@@ -46,14 +46,19 @@ def test_the_scene_measures_a_period_and_more_before_the_reflection_returns():
 
 
 def test_the_validated_wave_makers_share_one_stroke_and_the_periods_named():
-    """validate's four wave makers (piston and flap, T = 1.0 and 0.8 s): the flap's stroke at the water line
-    is the piston's, S / d = 0.05, and each runs the period its name gives."""
+    """validate's four wave makers (piston and flap, T = 1.0 and 0.8 s): the piston's stroke S / d = 0.05, the
+    flap's at the water line twice that, so that both make the same wave height (within 15 %), and each runs
+    the period its name gives."""
     from taichi_fsi.benchmarks.wave_maker import setup
     from taichi_fsi.validate import BENCHMARKS
     runs = [b for b in BENCHMARKS if b.scene == "wave_maker"]
     assert len(runs) == 4
+    heights = {}
     for b in runs:
         cfg, _ = load_scene(SCENES / "wave_maker.yaml", overrides=list(b.overrides))
         kind, S, T, d, *_ = setup(cfg)
         assert b.name == f"wave_maker_{kind}_T{T}"
-        assert S / d == pytest.approx(0.05, rel=1e-3)
+        assert S / d == pytest.approx(0.05 if kind == "piston" else 0.1, rel=1e-3)
+        heights.setdefault(T, []).append(theory(cfg)[1])
+    for T, (h_piston, h_flap) in heights.items():
+        assert h_flap == pytest.approx(h_piston, rel=0.15)
