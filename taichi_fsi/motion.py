@@ -99,13 +99,12 @@ def travel_and_peak_speed(motion, x0, end: float, start: float = 0.0):
     """(travel, peak speed) over [start, end] of the points x0 moving with the law: the largest distance
     of any of them from its place at t = 0, and the largest speed of any."""
     t = _sample_times(motion, max(end, start), start)
+    peak = float(np.max(_speeds(motion, x0, t)))
     if motion.rotation is not None:
-        radius = float(np.max(np.hypot(*(np.asarray(x0, float).reshape(-1, 2) - motion.rotation.center).T),
-                              initial=0.0))
-        phi, om = rotation_angle(motion, t)
-        return 2.0 * math.sin(0.5 * min(float(np.max(np.abs(phi))), math.pi)) * radius, float(np.max(np.abs(om))) * radius
-    d, v = translation(motion, t)
-    return float(np.max(np.hypot(d[:, 0], d[:, 1]))), float(np.max(np.hypot(v[:, 0], v[:, 1])))
+        phi = float(np.max(np.abs(rotation_angle(motion, t)[0])))
+        return 2.0 * math.sin(0.5 * min(phi, math.pi)) * _radius(motion, x0), peak
+    d = translation(motion, t)[0]
+    return float(np.max(np.hypot(d[:, 0], d[:, 1]))), peak
 
 
 def wall_points(cfg):
@@ -123,6 +122,37 @@ def moving_walls(cfg):
     return {name: travel_and_peak_speed(m, x0, cfg.time.end) for name, (m, x0) in wall_points(cfg).items()}
 
 
-def peak_speed(walls, start: float, end: float) -> float:
-    """The largest speed of any particle of the walls (``wall_points``) over [start, end] (0: none)."""
-    return max((travel_and_peak_speed(m, x0, end, start)[1] for m, x0 in walls.values()), default=0.0)
+def _radius(motion, x0):
+    """The largest distance of the points x0 from a rotation's centre."""
+    return float(np.max(np.hypot(*(np.asarray(x0, float).reshape(-1, 2) - motion.rotation.center).T), initial=0.0))
+
+
+def _speeds(motion, x0, t):
+    """The largest speed of any of the points x0 moving with the law, at each of the times t."""
+    if motion.rotation is not None:
+        return np.abs(rotation_angle(motion, t)[1]) * _radius(motion, x0)
+    v = translation(motion, t)[1]
+    return np.hypot(v[:, 0], v[:, 1])
+
+
+class PeakSpeed:
+    """The largest speed of any particle of the walls (``wall_points``) over [t, end], for the fluid's CFL
+    floor at each step: the walls' speed tabulated once at every wall's sample times over [0, end] (a fine
+    grid, the table knots, the sinusoids' extremes), so a step reads the table's largest value from t on and
+    the speed at t itself, instead of sampling the laws again."""
+
+    def __init__(self, walls, end: float):
+        self.walls, self.end = walls, float(end)
+        t = np.unique(np.concatenate([_sample_times(m, self.end) for m, _ in walls.values()] or [np.zeros(0)]))
+        s = np.max([_speeds(m, x0, t) for m, x0 in walls.values()], axis=0) if walls else np.zeros(0)
+        self.t, self.tail = t, np.maximum.accumulate(s[::-1])[::-1]  # tail[k]: the largest from t_k on
+
+    def __bool__(self):
+        return bool(self.walls)
+
+    def __call__(self, start: float) -> float:
+        if not self.walls:
+            return 0.0
+        now = max(float(_speeds(m, x0, [start])[0]) for m, x0 in self.walls.values())
+        k = int(np.searchsorted(self.t, start, side="left"))
+        return max(now, float(self.tail[k]) if k < len(self.t) else 0.0)

@@ -30,10 +30,11 @@ def free_fall_speed(cfg) -> float:
 
 def speed_floor(cfg, walls=None, t: float = 0.0) -> float:
     """u_floor of dt_F at time t: the free-fall speed, or the moving walls' peak speed over [t, time.end]
-    where that is larger. walls: ``taichi_fsi.motion.wall_points(cfg)`` (None: made here)."""
-    from .motion import peak_speed, wall_points  # reads the wall layout: imported where it is used
-    walls = wall_points(cfg) if walls is None else walls
-    return max(free_fall_speed(cfg), peak_speed(walls, t, cfg.time.end))
+    where that is larger. walls: ``taichi_fsi.motion.PeakSpeed`` of the scene (None: made here)."""
+    if walls is None:
+        from .motion import PeakSpeed, wall_points  # reads the wall layout: imported where it is used
+        walls = PeakSpeed(wall_points(cfg), cfg.time.end)
+    return max(free_fall_speed(cfg), walls(t))
 
 
 def fluid_dt_limits(time_cfg, h: float, u: float, a: float, nu: float) -> dict:

@@ -58,8 +58,8 @@ class FluidSolver:
             self.motion = WallMotion(cfg, ps, wall_layout)
         self.query = FluidQueries(ps, self.surface)
         self.coupling = None
-        from ..motion import wall_points
-        self.walls = wall_points(cfg)  # the moving walls' laws and particles, for the time-step rule
+        from ..motion import PeakSpeed, wall_points
+        self.walls = PeakSpeed(wall_points(cfg), cfg.time.end)  # the moving walls' speed, for the time-step rule
         self.u_floor = speed_floor(cfg, self.walls)
         self.last_stats = {"pcg_iters": 0, "pcg_converged": True, "pcg_residual": 0.0}
         # the live parameters' fields, written once every stage has allocated its own: a write from Python
@@ -183,6 +183,9 @@ class FluidSolver:
     def set_time_rule(self, time_cfg):
         """The time-step rule's keys (time.cfl, ...): ``max_dt`` reads them at the next step."""
         self.cfg = dataclasses.replace(self.cfg, time=time_cfg)
+        if self.walls and time_cfg.end != self.walls.end:
+            from ..motion import PeakSpeed
+            self.walls = PeakSpeed(self.walls.walls, time_cfg.end)
 
     def set_pull(self, at=None, velocity=(0.0, 0.0), grip=0.0):
         """The hand in the flow (``Viscosity.set_pull``)."""
