@@ -1,6 +1,6 @@
 # A piston wave maker in a flat tank (issue 30): water 0.2 m deep, the piston a wall block moved
-# sinusoidally, stroke S = 2 x 0.005 m (S / d = 0.05: Biesel's heights H / d = 0.03 - 0.07 at the
-# periods validate runs; at S / d = 0.1 the piston at T = 0.8 s runs unstable at t = 3.49 s), period 1 s (kd = 1.0).
+# sinusoidally, stroke S = 2 x 0.005 m (S / d = 0.05: Biesel's heights H / d = 0.05 - 0.07 at the
+# periods validate runs), period 1 s (kd = 1.0).
 # A wave gauge 0.5 m (2.5 depths) from the paddle reads the wave height before the far wall's reflection
 # comes back; taichi_fsi/benchmarks/wave_maker.py compares it with Biesel's linear transfer function.
 # The flap variant: --set "walls.paddle.motion={rotation: {center: [0.05, 0.0], amplitude: 0.05, period: 1.0}}"
