@@ -112,7 +112,7 @@ def row_from_summary(case, opt, prec, dx, s):
     tm = s.get("timers_s", {})
     n_moving = p.get("fluid", 0) + p.get("solid", 0)
     wall = s.get("wall_time_s", 0.0)
-    comp = tm.get("first_step", 0.0)
+    comp = s.get("compile_s", tm.get("first_step", 0.0))
     warm = max(wall - comp, 1e-9)
     psteps = p.get("fluid", 0) * s.get("steps", 0) + p.get("solid", 0) * s.get("solid_substeps", 0)
     sim_t = s.get("sim_time", 0.0)

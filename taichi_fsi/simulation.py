@@ -274,6 +274,7 @@ class Simulation:
         self.t += dt
         if self.steps == 0:  # includes the JIT compilation of the step's kernels
             self.timers["first_step"] = time.perf_counter() - t_step
+        self.timers["stepping"] += time.perf_counter() - t_step
         self.steps += 1
         self.last_dt = dt
         self.stability.after_step()
@@ -433,6 +434,8 @@ class Simulation:
             except Exception as e:  # a metric failure must not lose the run's files
                 metrics = {"error": f"{type(e).__name__}: {e}"}
         it = np.asarray(self.pcg_iters, float)
+        tm = self.timers
+        later = (tm["stepping"] - tm["first_step"]) / (self.steps - 1) if self.steps > 1 else 0.0
         return {
             "status": status, "message": message, "scene": self.cfg.name,
             "wall_time_s": self.wall_time, "sim_time": self.t, "steps": self.steps,
@@ -445,6 +448,8 @@ class Simulation:
                     # two_level: steps whose coarse solve could not be set up (Jacobi alone then)
                     "coarse_fallbacks": self.fluid.pcg.M.fallbacks if self.fluid else 0},
             "timers_s": dict(self.timers), "metrics": metrics,
+            # the JIT compilation of the step's kernels: the first step's wall time less a later step's mean
+            "compile_s": max(tm["first_step"] - later, 0.0) if self.steps else 0.0,
             "warnings": list(self.warnings), "wall_penetration_checks": self.wall_penetration_checks,
             "particle_energy_checks": self.particle_energy_checks,
             "particle_energy_max_ratio": self.particle_energy_max_ratio,

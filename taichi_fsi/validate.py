@@ -209,7 +209,7 @@ def run_one(b: Benchmark, out: Path, quick: bool, precision: str, extra=()):
         return row
     m = s.get("metrics", {})
     row.update({"status": s.get("status"), "message": s.get("message", ""), "sim_time": s.get("sim_time"),
-                "wall_time_s": s.get("wall_time_s"), "compile_s": s.get("timers_s", {}).get("first_step"),
+                "wall_time_s": s.get("wall_time_s"), "compile_s": s.get("compile_s"),
                 "steps": s.get("steps"), "pcg_mean_iters": s.get("pcg", {}).get("mean_iters"),
                 "particles": s.get("particles"), "dx": s.get("dx"), "metrics": m})
     for bd in b.bounds:
