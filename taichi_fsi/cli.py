@@ -218,7 +218,7 @@ def cmd_validate(args):
     try:
         rep = run_validation(out=args.out, quick=args.quick, jobs=args.jobs, names=args.benchmark or None,
                              precision=args.precision or "f64", overrides=args.overrides,
-                             log=lambda m: print(m, file=sys.stderr))
+                             log=lambda m: print(m, file=sys.stderr), perturbed=not args.no_perturbed)
     except (ValueError, FileNotFoundError) as e:
         print(f"taichi-fsi: validate: {e}", file=sys.stderr)
         return 2
@@ -309,6 +309,8 @@ def build_parser():
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="a scene override for every benchmark's run (repeatable)")
     p.add_argument("--precision", choices=("f32", "f64"), default=None, help="precision of the runs (default f64)")
+    p.add_argument("--no-perturbed", action="store_true",
+                   help="leave out the coupled scenes' four perturbed starts (jittered water) and their spread")
     p.set_defaults(fn=cmd_validate)
     p = sub.add_parser("playground", help="interactive window: live sliders, field menu, live plot, the mouse "
                                           "pulls the fluid (needs a display, or --headless)")

@@ -11,6 +11,11 @@ output folder (default ``renders/validation/``):
 - ``figures/``: the runs' figure mirrors (the paper's figures), ``<benchmark>__<figure>.png``;
 - ``runs/<benchmark>/``: the run folders themselves.
 
+The coupled scenes also run four perturbed starts each (``Benchmark.perturbed``: the water jittered by
+0.001 dx, seeds 1-4; their flow is chaotic enough that one run's metric is not the method's): the report
+shows the perturbed runs' range of each metric and how many of them meet each bound; ``--no-perturbed``
+leaves them out, and ``--quick`` runs none.
+
 ``--quick`` runs coarse, shorter versions of the same scenes (a few minutes in all): its statuses show
 that the pipeline works and where a coarse run stands, not whether the method meets its bounds; the
 full run (the scenes as shipped) is the reference. ``--out docs`` writes the committed report that the
@@ -77,9 +82,11 @@ class Benchmark:
     quick: Tuple[str, ...] = ()  # overrides of the --quick run (coarse resolution)
     quick_end: Optional[float] = None
     note: str = ""
+    perturbed: Tuple[Tuple[str, ...], ...] = ()  # override sets of the perturbed runs (full validate only)
 
 
 PCT, MM = 100.0, 1000.0
+JITTERED = tuple(("fluids.water.jitter=0.001", f"fluids.water.jitter_seed={seed}") for seed in (1, 2, 3, 4))
 GATE_BOUNDS = (Bound("max_ux", "gate tip: peak horizontal displacement", scale=MM, unit=" mm"),
                Bound("max_ux_error", "gate tip: peak horizontal displacement against the experiment's 46.4 mm",
                      hi=0.15, absolute=True, scale=PCT, unit=" %"),
@@ -162,7 +169,7 @@ BENCHMARKS = (
                Bound("impact_T_p1", "first impact at sensor 1, t sqrt(g/H)")),
               quick=("resolution.dx=0.015",), quick_end=1.1),
     Benchmark("elastic_gate", "dam_break_elastic_gate", "Antoci et al. 2007 (experiment; published SPH curves)",
-              GATE_BOUNDS, quick=GATE_QUICK, quick_end=0.15),
+              GATE_BOUNDS, quick=GATE_QUICK, quick_end=0.15, perturbed=JITTERED),
     Benchmark("elastic_gate_E10", "dam_break_elastic_gate", "as the gate, E = 10 MPa (the modulus other codes use)",
               GATE_BOUNDS, overrides=("solids.gate.material.youngs_modulus=10.0e6",),
               quick=GATE_QUICK, quick_end=0.15),
@@ -172,7 +179,7 @@ BENCHMARKS = (
     Benchmark("elastic_baffle", "elastic_baffle", "published spread of the first peak (Walhorn 2005, Idelsohn 2008, ...)",
               (Bound("max_ux", "obstacle tip: first peak displacement", lo=0.041, hi=0.049, scale=MM, unit=" mm"),
                Bound("t_max_ux", "time of that peak", lo=0.22, hi=0.26, unit=" s")),
-              quick=("resolution.dx=0.006", "resolution.solid_dx=0.003"), quick_end=0.3),
+              quick=("resolution.dx=0.006", "resolution.solid_dx=0.003"), quick_end=0.3, perturbed=JITTERED),
 ) + _wave_makers()
 
 OUTPUT_OFF = ("output.frames=false", "output.video=false")  # figure mirrors and snapshots stay
@@ -195,11 +202,14 @@ def machine(precision):
             "python": platform.python_version(), "precision": precision}
 
 
-def run_one(b: Benchmark, out: Path, quick: bool, precision: str, extra=()):
-    folder = out / "runs" / b.name
+def run_one(b: Benchmark, out: Path, quick: bool, precision: str, extra=(), perturbed=None):
+    """One run of the benchmark's scene and its checks; ``perturbed``: the index of one of its perturbed
+    runs (its overrides after all others; its folder ``runs/<name>__p<k>``, no figures copied)."""
+    pert = () if perturbed is None else b.perturbed[perturbed]
+    folder = out / "runs" / (b.name if perturbed is None else f"{b.name}__p{perturbed + 1}")
     if folder.exists():
         shutil.rmtree(folder)
-    over = list(b.overrides) + list(OUTPUT_OFF) + (list(b.quick) if quick else []) + list(extra)
+    over = list(b.overrides) + list(OUTPUT_OFF) + (list(b.quick) if quick else []) + list(extra) + list(pert)
     t0 = time.perf_counter()
     s, err = bench.run_scene_process(b.scene, over, folder, end=b.quick_end if quick else None, precision=precision)
     wall = time.perf_counter() - t0
@@ -218,9 +228,11 @@ def run_one(b: Benchmark, out: Path, quick: bool, precision: str, extra=()):
             st = "not run through"
         row["checks"].append({"metric": bd.metric, "what": bd.what, "value": v, "bound": bd.text(),
                               "scale": bd.scale, "unit": bd.unit, "status": st, "bounded": bd.bounded})
+    row["figures"] = []
+    if perturbed is not None:
+        return row
     figs = out / "figures"
     figs.mkdir(parents=True, exist_ok=True)
-    row["figures"] = []
     for rel in s.get("figures", []):
         src = folder / rel
         if src.is_file():
@@ -230,9 +242,11 @@ def run_one(b: Benchmark, out: Path, quick: bool, precision: str, extra=()):
     return row
 
 
-def run_validation(out=None, quick=False, jobs=1, names=None, precision="f64", overrides=(), log=print):
+def run_validation(out=None, quick=False, jobs=1, names=None, precision="f64", overrides=(), log=print,
+                   perturbed=True):
     """Run the benchmarks (``names``: a subset) and write the report; ``overrides`` ("key=value") go to every
-    run after the benchmark's own, e.g. to see a candidate default on every benchmark at once."""
+    run after the benchmark's own, e.g. to see a candidate default on every benchmark at once; ``perturbed``
+    (full runs only): also each benchmark's perturbed runs."""
     out = Path(out or "renders/validation")
     chosen = [b for b in BENCHMARKS if names is None or b.name in names]
     unknown = set(names or ()) - {b.name for b in BENCHMARKS}
@@ -243,14 +257,24 @@ def run_validation(out=None, quick=False, jobs=1, names=None, precision="f64", o
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
 
-    def one(b):
-        r = run_one(b, out, quick, precision, overrides)
-        log(f"  {b.name}: {r['status']} in {r['process_s']:.0f} s; "
-            + ", ".join(f"{c['metric']} {c['status']}" for c in r["checks"]))
+    def one(task):
+        b, k = task
+        r = run_one(b, out, quick, precision, overrides, perturbed=k)
+        label = b.name if k is None else f"{b.name} (perturbed {k + 1}: {' '.join(b.perturbed[k])})"
+        log(f"  {label}: {r['status']} in {r['process_s']:.0f} s; "
+            + ", ".join(f"{c['metric']} {c['status']}" for c in r["checks"] if k is None or c["bounded"]))
         return r
 
+    with_perturbed = perturbed and not quick
+    tasks = [(b, None) for b in chosen] + [(b, k) for b in chosen if with_perturbed for k in range(len(b.perturbed))]
     with ThreadPoolExecutor(max_workers=max(1, int(jobs))) as ex:
-        rows = list(ex.map(one, chosen))
+        done = list(ex.map(one, tasks))
+    rows = done[:len(chosen)]
+    for r, b in zip(rows, chosen):
+        runs = [x for (bb, k), x in zip(tasks, done) if bb is b and k is not None]
+        if runs:
+            r["perturbed"] = [{"overrides": list(b.perturbed[i]), "status": x["status"], "message": x["message"],
+                               "checks": x["checks"], "steps": x.get("steps")} for i, x in enumerate(runs)]
     report = {"quick": bool(quick), "overrides": list(overrides), "commit": _commit(), "machine": machine(precision), "jobs": int(jobs),
               "date": time.strftime("%Y-%m-%d"), "total_s": time.perf_counter() - t0, "benchmarks": rows}
     from .output import atomic_write_text
@@ -263,6 +287,26 @@ def _fmt(v, scale=1.0, unit=""):
     if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v):
         return f"{v * scale:.5g}{unit}"
     return "n/a" if v is None else str(v)
+
+
+def _perturbed_table(r):
+    """The perturbed runs' range of each bounded metric and how many of them meet its bound."""
+    pr = r["perturbed"]
+    sets = "; ".join(f"`{' '.join(p['overrides'])}`" for p in pr)
+    lines = ["", f"The same scene from {len(pr)} perturbed starts ({sets}): "
+             + ", ".join(f"{p['status']}" for p in pr) + ".", "",
+             "| metric | this run | perturbed runs | bound | perturbed runs within it |", "|---|---|---|---|---|"]
+    for i, c in enumerate(r["checks"]):
+        if not c["bounded"]:
+            continue
+        vals = [p["checks"][i]["value"] for p in pr if p["status"] == "ok"]
+        vals = [v for v in vals if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)]
+        span = (f"{_fmt(min(vals), c['scale'], c['unit'])} to {_fmt(max(vals), c['scale'], c['unit'])}"
+                if vals else "n/a")
+        npass = sum(p["checks"][i]["status"] == "pass" for p in pr)
+        lines.append(f"| `{c['metric']}` | {_fmt(c['value'], c['scale'], c['unit'])} | {span} | {c['bound']} | "
+                     f"{npass} / {len(pr)} |")
+    return lines
 
 
 def markdown(report):
@@ -278,7 +322,12 @@ def markdown(report):
     for r in report["benchmarks"]:
         bounded = [c for c in r["checks"] if c["bounded"]]
         npass = sum(c["status"] == "pass" for c in bounded)
-        lines.append(f"| [{r['name']}](#{r['name'].replace('.', '')}) | {r['status']} | {npass} / {len(bounded)} | "
+        spread = ""
+        if r.get("perturbed"):
+            ok = sum(p["checks"][i]["status"] == "pass" for p in r["perturbed"] for i, c in enumerate(r["checks"])
+                     if c["bounded"])
+            spread = f" (perturbed runs: {ok} / {len(bounded) * len(r['perturbed'])})"
+        lines.append(f"| [{r['name']}](#{r['name'].replace('.', '')}) | {r['status']} | {npass} / {len(bounded)}{spread} | "
                      f"{_fmt(r.get('wall_time_s'), unit=' s')} | {_fmt(r.get('compile_s'), unit=' s')} | "
                      f"{r.get('steps', 'n/a')} | {_fmt(r.get('pcg_mean_iters')) if r.get('pcg_mean_iters') else '-'} |")
     for r in report["benchmarks"]:
@@ -291,6 +340,8 @@ def markdown(report):
         for c in r["checks"]:
             st = c["status"] if c["bounded"] else "-"
             lines.append(f"| {c['what']} (`{c['metric']}`) | {_fmt(c['value'], c['scale'], c['unit'])} | {c['bound']} | {st} |")
+        if r.get("perturbed"):
+            lines += _perturbed_table(r)
         if r.get("note"):
             lines += ["", r["note"]]
         for f in r.get("figures", []):

@@ -62,6 +62,36 @@ def test_a_bound_that_falls_short_and_a_run_without_summary_are_reported(plate_s
         validate.run_validation(out=tmp_path, names=["nope"])
 
 
+def test_the_perturbed_runs_start_from_jittered_water_and_the_report_shows_their_range(plate_summary, tmp_path,
+                                                                                       monkeypatch):
+    """A benchmark with perturbed runs makes one run per perturbation, each with its overrides last, and the
+    report gives their range of each bounded metric and how many meet its bound; --quick and perturbed=False
+    run none. (The plate's summary stands in for each run; its period error is made to differ per seed.)"""
+    b = validate.Benchmark("plate_perturbed", "oscillating_plate", "thin-plate theory",
+                           validate.BENCHMARKS[0].bounds, perturbed=validate.JITTERED)
+    monkeypatch.setattr(validate, "BENCHMARKS", (b,))
+    seen = []
+
+    def run(scene, overrides, folder, end=None, precision="f64", render=True, timeout=None):
+        seen.append(list(overrides))
+        s = json.loads(json.dumps(plate_summary))
+        seed = [o for o in overrides if o.startswith("fluids.water.jitter_seed=")]
+        s["metrics"]["period_error"] = 0.01 * int(seed[0].split("=")[1]) if seed else 0.0  # 1 .. 4 %: 2 pass
+        return s, ""
+    monkeypatch.setattr(bench, "run_scene_process", run)
+    row, = validate.run_validation(out=tmp_path, log=lambda m: None)["benchmarks"]
+    assert len(seen) == 5 and seen[0][-1] == "output.video=false"
+    for k, over in enumerate(seen[1:]):
+        assert over[-2:] == list(validate.JITTERED[k])
+    assert [p["checks"][0]["status"] for p in row["perturbed"]] == ["pass", "pass", "falls short", "falls short"]
+    md = (tmp_path / "validation.md").read_text()
+    assert "| `period_error` | 0 % | 1 % to 4 % | within ±2.5 % | 2 / 4 |" in md
+    seen.clear()
+    validate.run_validation(out=tmp_path, quick=True, log=lambda m: None)
+    validate.run_validation(out=tmp_path, perturbed=False, log=lambda m: None)
+    assert len(seen) == 2
+
+
 def test_every_benchmark_scene_is_validated_and_every_bound_names_a_metric_its_benchmark_writes():
     """Each scene with a `benchmark:` has a validation entry, and each bound reads a metric that the scene's
     benchmark module can write (its name appears in the module's source)."""
