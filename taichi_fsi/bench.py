@@ -54,7 +54,8 @@ CASES = {
     "oscillating_plate": Case("oscillating_plate", "period_error", (0.004, 0.002, 0.001), 1.0,
                               options={"default": [], "f32": []}, precision={"f32": "f32"},
                               quick_dxs=(0.004, 0.002), quick_end=0.6),
-    "dam_break": Case("dam_break", "front_rms_error", (0.0073, 0.00487, 0.00365), 0.27,
+    # the front against Koshizuka & Oka's MPS run, the same instantaneous release (the experiments' gate lags it)
+    "dam_break": Case("dam_break", "front_rms_error_koshizuka_oka1996_front_mps_numerical", (0.0073, 0.00487, 0.00365), 0.27,
                       options={"no_shift": ["shifting.scheme=none"],
                                "paper_shift_two_level": ["shifting.scheme=paper"],  # the scene
                                "paper_shift_jacobi": ["shifting.scheme=paper", "fluid_solver.pcg.preconditioner=jacobi"]},
@@ -66,6 +67,9 @@ CASES = {
                                      "two_level_f32": []},
                             precision={"two_level_f32": "f32"}, quick_dxs=(0.02,)),
     "hydrostatic": Case("hydrostatic", "p_bottom_error", (0.02, 0.01), 1.0, quick_dxs=(0.02,), quick_end=0.5),
+    # the quasi-static wall pressures against the converged 2D solution (De Courcy et al. 2024, H / dx = 400)
+    "dam_break_lobovsky": Case("dam_break_lobovsky", "level_error_2d_rms", (0.015, 0.01, 0.0075), 1.1,
+                               quick_dxs=(0.015,)),
 }
 
 COLUMNS = ["scene", "option_set", "precision", "dx", "particles", "fluid", "wall", "solid", "sim_time", "steps",

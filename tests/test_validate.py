@@ -111,6 +111,37 @@ def test_every_benchmark_scene_is_validated_and_every_bound_names_a_metric_its_b
             assert stem.split("_koshizuka")[0] in src, (b.name, bd.metric)
 
 
+def test_the_bench_pareto_errors_compare_like_with_like():
+    """Each bench case's error axis is a metric its benchmark writes, measured against a reference of the same
+    model: the instantaneous dam break against Koshizuka & Oka's MPS run (not the gate-released experiments),
+    Lobovsky's levels against the converged 2D solution (not the 3D experiment)."""
+    import inspect
+    from taichi_fsi.benchmarks import module
+    from taichi_fsi.config import load_scene
+    for name, case in bench.CASES.items():
+        if case.main_error is None:
+            continue
+        cfg, _ = load_scene(bench.scene_file(case.scene))
+        assert case.main_error.split("_koshizuka")[0] in inspect.getsource(module(cfg.benchmark)), name
+    assert bench.CASES["dam_break"].main_error == "front_rms_error_koshizuka_oka1996_front_mps_numerical"
+    assert bench.CASES["dam_break_lobovsky"].main_error == "level_error_2d_rms"
+
+
+def test_the_lobovsky_rms_level_error_is_the_rms_over_the_sensors():
+    """level_error_2d_rms from probes that read the 2D solution's levels times 1.1, 0.9, 1.0, 1.2: sqrt(0.06 / 4)."""
+    import numpy as np
+    from taichi_fsi.benchmarks.dam_break_lobovsky import LEVEL_WINDOW, metrics, ref_2d, scales, window_mean
+    from taichi_fsi.config import load_scene
+    cfg, _ = load_scene(bench.scene_file("dam_break_lobovsky"))
+    H, g, rho = scales(cfg)
+    T = np.linspace(0.0, 6.0, 601)
+    probes = {"t": T / np.sqrt(g / H)}
+    for k, f in zip((1, 2, 3, 4), (1.1, 0.9, 1.0, 1.2)):
+        probes[f"p{k}"] = np.full_like(T, f * window_mean(*ref_2d(k), LEVEL_WINDOW) * rho * g * H)
+    m = metrics(cfg, probes, None)
+    assert m["level_error_2d_rms"] == pytest.approx(np.sqrt(0.06 / 4), rel=1e-3)
+
+
 def test_the_lobovsky_noise_metric_and_the_2d_reference_levels():
     """noise_p<k>: the RMS about a running mean of width 0.25 in t sqrt(g/H): a fast oscillation of amplitude a
     on a slow ramp reads a / sqrt(2), the ramp alone ~0; the shipped 2D solution (De Courcy et al. 2024) reads

@@ -12,6 +12,7 @@ Metrics, per sensor k where data exist:
 - ``level_2d_p<k>``, ``level_error_2d_p<k>``: the same against the converged 2D solution, De Courcy et al.
   2024's incompressible delta-SPH at H/dx = 400 (``decourcy2024_dsph_pressure_P<k>_trixi.csv``): the 2D
   model itself lies 40-50 % over the 3D experiment at sensors 1-3, so a 2D code is judged against this;
+  ``level_error_2d_rms``: the RMS of level_error_2d over the sensors (the bench's error axis);
 - ``noise_p<k>``: the RMS of the signal about its own running mean over T = ``NOISE_WIDTH`` within
   ``LEVEL_WINDOW`` (the experiment's own is 0.010-0.024, De Courcy's 0.014-0.022).
 
@@ -118,6 +119,9 @@ def metrics(cfg, probes, sim):
             out[f"impact_T_error_{name}"] = out[f"impact_T_{name}"] - out[f"impact_T_ref_{name}"]
             out[f"level_ref_{name}"] = window_mean(Tr, pr, LEVEL_WINDOW)
             out[f"level_error_{name}"] = (out[f"level_{name}"] - out[f"level_ref_{name}"]) / out[f"level_ref_{name}"]
+    errs = [out[f"level_error_2d_{name}"] for name in SENSORS if f"level_error_2d_{name}" in out]
+    if errs:
+        out["level_error_2d_rms"] = float(np.sqrt(np.mean(np.square(errs))))
     for name in GAUGES:
         ref = level_ref(name)
         if name not in probes or ref is None:
