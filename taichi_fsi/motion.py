@@ -127,6 +127,15 @@ def _radius(motion, x0):
     return float(np.max(np.hypot(*(np.asarray(x0, float).reshape(-1, 2) - motion.rotation.center).T), initial=0.0))
 
 
+def _farthest(motion, x0):
+    """The point of x0 that moves fastest under the law, (1, 2): a rotation's farthest from its centre, else the
+    first (a translation moves all alike)."""
+    x0 = np.asarray(x0, float).reshape(-1, 2)
+    if motion.rotation is None or len(x0) == 0:
+        return x0[:1]
+    return x0[[int(np.argmax(np.hypot(*(x0 - motion.rotation.center).T)))]]
+
+
 def _speeds(motion, x0, t):
     """The largest speed of any of the points x0 moving with the law, at each of the times t."""
     if motion.rotation is not None:
@@ -143,8 +152,10 @@ class PeakSpeed:
 
     def __init__(self, walls, end: float):
         self.walls, self.end = walls, float(end)
-        t = np.unique(np.concatenate([_sample_times(m, self.end) for m, _ in walls.values()] or [np.zeros(0)]))
-        s = np.max([_speeds(m, x0, t) for m, x0 in walls.values()], axis=0) if walls else np.zeros(0)
+        # each wall's fastest particle: a rotation's farthest from its centre, any one of a translation
+        self._fastest = [(m, _farthest(m, x0)) for m, x0 in walls.values()]
+        t = np.unique(np.concatenate([_sample_times(m, self.end) for m, _ in self._fastest] or [np.zeros(0)]))
+        s = np.max([_speeds(m, x0, t) for m, x0 in self._fastest], axis=0) if walls else np.zeros(0)
         self.t, self.tail = t, np.maximum.accumulate(s[::-1])[::-1]  # tail[k]: the largest from t_k on
 
     def __bool__(self):
@@ -153,6 +164,6 @@ class PeakSpeed:
     def __call__(self, start: float) -> float:
         if not self.walls:
             return 0.0
-        now = max(float(_speeds(m, x0, [start])[0]) for m, x0 in self.walls.values())
+        now = max(float(_speeds(m, x0, [start])[0]) for m, x0 in self._fastest)
         k = int(np.searchsorted(self.t, start, side="left"))
         return max(now, float(self.tail[k]) if k < len(self.t) else 0.0)
