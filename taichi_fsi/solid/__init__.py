@@ -15,8 +15,8 @@ from .materials import (MODELS, cauchy_stress, green_lagrange, material_cauchy, 
                         strain_energy, svk_cauchy_stress, svk_pk1_stress)
 from .reference import (ReferencePairs, cantilever_mode_shape, initial_velocity, mirror_partners,
                         reference_gradients, reverse_pairs)
-from .solver import STEPS_PER_LAUNCH, SolidSolver
+from .solver import SERIAL_PARTICLES, SolidSolver
 
-__all__ = ["MODELS", "STEPS_PER_LAUNCH", "ReferencePairs", "SolidSolver", "cantilever_mode_shape", "cauchy_stress",
+__all__ = ["MODELS", "SERIAL_PARTICLES", "ReferencePairs", "SolidSolver", "cantilever_mode_shape", "cauchy_stress",
            "green_lagrange", "initial_velocity", "material_cauchy", "material_pk1", "mirror_partners", "pk1_stress",
            "reference_gradients", "reverse_pairs", "strain_energy", "svk_cauchy_stress", "svk_pk1_stress"]

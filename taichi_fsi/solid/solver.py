@@ -35,10 +35,10 @@ from ..timestep import solid_p_wave_speed, solid_stable_dt
 from .materials import MODELS, material_cauchy, material_pk1, strain_energy
 from .reference import ReferencePairs, initial_velocity, mirror_partners
 
-# Steps per kernel launch. 1: one launch per step (both passes in one kernel). 4 saves another ~20 %
-# of the step time at ~1,000 particles (Taichi's Python-side launch cost is ~50 us) but compiles
-# ~5 s longer (the passes are unrolled), which only pays off beyond a few simulated seconds.
-STEPS_PER_LAUNCH = 1
+# Bodies of at most this many particles run all the sub-steps of a fluid step in one launch on one
+# thread (SolidSolver._steps_serial); larger ones one launch per sub-step, each pass parallel. A parallel
+# pass costs some tens of microseconds to launch and dispatch, more than a few hundred particles' work.
+SERIAL_PARTICLES = 2000
 
 
 @ti.data_oriented
@@ -257,26 +257,38 @@ class SolidSolver:
             self._stress_at(a)
 
     @ti.kernel
-    def _steps(self, dt: float, gx: float, gy: float, k: ti.template()):
-        """k solid steps of dt under the body force (gx, gy) in one launch: each top-level loop is one
-        parallel pass, and Taichi runs the passes of a kernel in order (the barrier between steps 1 and 2)."""
-        for _ in ti.static(range(k)):
+    def _step(self, dt: float, gx: float, gy: float):
+        """One solid step of dt under the body force (gx, gy): each top-level loop is one parallel pass, and
+        Taichi runs the passes of a kernel in order (the barrier between steps 1 and 2)."""
+        for a in range(self.n):
+            self._stress_at(a)  # 1. F, P(F)
+        for a in range(self.n):
+            self._momentum_at(a, dt, gx, gy)  # 2. momentum, update
+
+    @ti.kernel
+    def _steps_serial(self, dt: float, gx: float, gy: float, nsub: ti.i32):
+        """nsub solid steps of dt in one launch, on one thread: the same passes as _step, in the same order
+        (the same numbers, bit for bit)."""
+        ti.loop_config(serialize=True)
+        for _ in range(nsub):
             for a in range(self.n):
-                self._stress_at(a)  # 1. F, P(F)
+                self._stress_at(a)
             for a in range(self.n):
-                self._momentum_at(a, dt, gx, gy)  # 2. momentum, update
+                self._momentum_at(a, dt, gx, gy)
 
     def stable_dt(self) -> float:
         """dt_S = dt_safety h / c_p, c_p the plane-strain P-wave speed of the stiffest body."""
         return solid_stable_dt(self.cfg, self.c_p)
 
     def advance(self, dt_s: float, nsub: int):
-        """nsub central-difference steps of dt_s, STEPS_PER_LAUNCH steps per kernel launch."""
+        """nsub central-difference steps of dt_s: one launch for all of them (a body of at most
+        SERIAL_PARTICLES particles), else one per step."""
         nsub = int(nsub)
-        for _ in range(nsub // STEPS_PER_LAUNCH):
-            self._steps(dt_s, *self.gravity, STEPS_PER_LAUNCH)
-        for _ in range(nsub % STEPS_PER_LAUNCH):
-            self._steps(dt_s, *self.gravity, 1)
+        if self.n <= SERIAL_PARTICLES:
+            self._steps_serial(dt_s, *self.gravity, nsub)
+        else:
+            for _ in range(nsub):
+                self._step(dt_s, *self.gravity)
         self.t += dt_s * nsub
         self.steps += int(nsub)
         self._diagnose()
