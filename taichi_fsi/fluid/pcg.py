@@ -13,8 +13,8 @@ The solver takes an *operator* and a *preconditioner*:
   ``value(i, r_i)`` (ti.func: (M^-1 r)_i), ``fallbacks``. :class:`Jacobi` here, and
   :class:`~taichi_fsi.fluid.coarse.TwoLevel`.
 
-Alpha, beta and the stopping test stay on the device: one kernel launch per iteration, and the host
-reads the residual once per iteration to stop. Dot products are summed in a fixed order: each row's
+Alpha, beta and the stopping test stay on the device: one kernel launch per iteration, which returns
+the new residual (the host's only read of the iteration) for the host to stop. Dot products are summed in a fixed order: each row's
 term into a field, chunks of RED_CHUNK rows summed in parallel, the chunk sums serially; a parallel
 ``red[k] += term`` adds in the order the threads happen to run, so two runs of the same scene would
 differ in the last bits and, in a chaotic flow (the elastic gate), by millimetres after 0.1 s.
@@ -148,8 +148,9 @@ class PCG:
                 self.term[i] = ti.Vector([0.0, 0.0])  # stays 0 for the whole solve (the unknowns are fixed)
 
     @ti.kernel
-    def _iterate(self, first: ti.i32, tol2: float, max_iter: ti.i32):
-        """One PCG iteration (alpha, beta and the stopping test on the device)."""
+    def _iterate(self, first: ti.i32, tol2: float, max_iter: ti.i32) -> float:
+        """One PCG iteration (alpha, beta and the stopping test on the device). Returns the new r.r, or -1 if
+        the iteration was inactive (converged, or at max_iter): the host's one read per iteration."""
         op, M = self.op, self.M
         act = 0
         if self.red[2] > tol2 * self.red[3] and self.red[5] < max_iter:
@@ -195,6 +196,10 @@ class PCG:
             t = self._total()
             self.red[1] = t[1]
             self.red[2] = t[0]
+        rr = -1.0
+        if act == 1:
+            rr = self.red[2]
+        return rr
 
     def apply(self, beta: float):
         """q = A (z + beta d) and red[0] = dn . q (ordered sum)."""
@@ -223,12 +228,11 @@ class PCG:
         rr = float(self.red[2])
         first, it = 1, 0
         while rr > tol2 * bb and it < self.max_iter:
-            self._iterate(first, tol2, self.max_iter)
+            rr_new = self._iterate(first, tol2, self.max_iter)
             first = 0
-            rr = float(self.red[2])
-            it_new = int(self.red[5])
-            if it_new == it:  # no progress possible (breakdown): stop and report
+            if rr_new < 0.0:  # no progress possible (breakdown): stop and report
                 break
-            it = it_new
+            rr = rr_new
+            it += 1
         rel = math.sqrt(rr / bb)
         return it, rel, rel <= self.tol
