@@ -83,11 +83,17 @@ class MobileSolid:
         return ps.rho / ps.solid_rho(j) * ps.volume(j) * grad_w(rab, ps.h).dot(self.gs[j])
 
     @ti.func
-    def _pair_rhs(self, i, j, acc: ti.template()):
+    def _pair_rhs(self, i, j, gw, r2, acc: ti.template()):
+        # a recorded pair of the step (grad W, r^2)
         ps = self.ps
-        rab = ps.xs[i] - ps.xs[j]
-        if ps.kind[j] == Kind.SOLID and self.surf.cls[j] != PClass.IDLE and rab.norm_sqr() < (SUPPORT * ps.h) ** 2:
-            acc.s -= ps.rho / ps.solid_rho(j) * ps.volume(j) * grad_w(rab, ps.h).dot(self.gs[j])
+        if ps.kind[j] == Kind.SOLID and self.surf.cls[j] != PClass.IDLE and r2 < (SUPPORT * ps.h) ** 2:
+            acc.s -= ps.rho / ps.solid_rho(j) * ps.volume(j) * gw.dot(self.gs[j])
+
+    @ti.func
+    def _pair_rhs_grid(self, i, j, acc: ti.template()):
+        gw, r2 = self.ps.pair_at(i, j)
+        if self.ps.near(i, j, r2):
+            self._pair_rhs(i, j, gw, r2, acc)
 
     @ti.func
     def rhs(self):
@@ -100,7 +106,7 @@ class MobileSolid:
         for i in range(ps.n):
             if ps.kind[i] == Kind.FLUID and ppe.unknown(i):
                 acc = Sum(s=0.0, v=ti.Vector.zero(float, 2))
-                ps.grid.for_each_neighbor(i, ps.xs[i], self._pair_rhs, acc)
+                ps.pairs.for_each_pair(i, ps.xs[i], ps.grid, self._pair_rhs, self._pair_rhs_grid, acc)
                 ppe.b[i] += acc.s
 
 

@@ -23,9 +23,11 @@ each cell are contiguous in memory; after that a neighbour visit walks three con
 :meth:`CellGrid.for_each_neighbor` in one of its passes (the pressure solve records them while it
 builds the right-hand side), so that a loop repeated many times with the same positions (the PCG's
 operator, once per iteration) walks ~18 listed neighbours instead of the ~52 candidates of the 3x3
-cells. Only indices are stored, never pair weights: the operator is still evaluated from the
-positions at every product (matrix-free). A row with more neighbours than the list holds falls back
-to the grid, in the same visiting order, so results are the same bit for bit either way.
+cells. A weighted list also keeps each pair's weight as the recording pass computed it (the PPE's
+w_ab), so that the repeated loop reads it instead of evaluating the kernel again: the same numbers,
+bit for bit, for a fraction of the work. A row with more neighbours than the list holds falls back
+to the grid, in the same visiting order, where the weight is computed from the positions as the
+recording pass did, so results are the same bit for bit either way.
 """
 
 import math
@@ -209,15 +211,33 @@ class PairList:
     row with more than ``per_row`` neighbours is closed with its full count and visited through the
     grid instead (:meth:`overflowed` counts those rows), so nothing is ever dropped."""
 
-    def __init__(self, capacity: int, per_row: int):
+    def __init__(self, capacity: int, per_row: int, weighted: bool = False, gradient: bool = False):
         self.per_row = max(1, int(per_row))
-        self.count = ti.field(ti.i32, max(1, int(capacity)))
-        self.index = ti.field(ti.i32, (max(1, int(capacity)), self.per_row))  # row-major: a row is contiguous
+        shape = (max(1, int(capacity)), self.per_row)  # row-major: a row is contiguous
+        self.count = ti.field(ti.i32, shape[0])
+        self.index = ti.field(ti.i32, shape)
+        self.weight = ti.field(float, shape) if weighted else None  # a scalar of each pair (put_weighted)
+        self.grad = ti.Vector.field(2, float, shape) if gradient else None  # the kernel gradient (put_pair)
 
     @ti.func
     def put(self, i, k, j):
         if k < self.per_row:
             self.index[i, k] = j
+
+    @ti.func
+    def put_weighted(self, i, k, j, wt):
+        """put, with the pair's weight (a weighted list)."""
+        if k < self.per_row:
+            self.index[i, k] = j
+            self.weight[i, k] = wt
+
+    @ti.func
+    def put_pair(self, i, k, j, g, wt):
+        """put, with the pair's kernel gradient g and a scalar wt (a list with both)."""
+        if k < self.per_row:
+            self.index[i, k] = j
+            self.grad[i, k] = g
+            self.weight[i, k] = wt
 
     @ti.func
     def close(self, i, k):
@@ -233,6 +253,42 @@ class PairList:
         else:
             grid.for_each_neighbor(i, xi, task, ret)
 
+    @ti.func
+    def for_each_weighted(self, i, xi, grid: ti.template(), task: ti.template(), grid_task: ti.template(),
+                          ret: ti.template()):
+        """task(i, j, weight, ret) for the recorded neighbours j of row i with their recorded weights; a row
+        that overflowed visits the grid with grid_task(i, j, ret), which computes the weight itself."""
+        c = self.count[i]
+        if c <= self.per_row:
+            for k in range(c):
+                task(i, self.index[i, k], self.weight[i, k], ret)
+        else:
+            grid.for_each_neighbor(i, xi, grid_task, ret)
+
+    @ti.func
+    def for_each_pair(self, i, xi, grid: ti.template(), task: ti.template(), grid_task: ti.template(),
+                      ret: ti.template()):
+        """task(i, j, grad, weight, ret) for the recorded neighbours j of row i (put_pair); a row that
+        overflowed visits the grid with grid_task(i, j, ret), which computes both itself."""
+        c = self.count[i]
+        if c <= self.per_row:
+            for k in range(c):
+                task(i, self.index[i, k], self.grad[i, k], self.weight[i, k], ret)
+        else:
+            grid.for_each_neighbor(i, xi, grid_task, ret)
+
+    @ti.kernel
+    def clear(self):
+        """Every row to be visited through the grid until a pass records it again (the particles were
+        reordered, or the recorded positions are no longer the ones a pass sees)."""
+        for i in self.count:
+            self.count[i] = self.per_row + 1
+
+    @ti.func
+    def forget(self, i):
+        """Row i to be visited through the grid until a pass records it again."""
+        self.count[i] = self.per_row + 1
+
     @ti.kernel
     def _overflowed(self, n: ti.i32) -> ti.i32:
         m = 0
@@ -242,7 +298,8 @@ class PairList:
         return m
 
     def overflowed(self, n: int) -> int:
-        """Rows among the first n whose last recording overflowed the list."""
+        """Rows among the first n visited through the grid: their last recording overflowed the list, or
+        they were cleared since."""
         return int(self._overflowed(n))
 
 

@@ -161,9 +161,11 @@ def test_matrix_free_operator_is_symmetric_and_positive():
 
 
 def test_the_ppe_pair_list_holds_each_rows_neighbours_and_its_grid_fallback_gives_the_same_product():
-    """The CG product walks a per-step list of each PPE row's neighbours (neighbors.PairList): it must
-    hold exactly the brute-force pairs inside the support that take part in the solve, and a row that
-    overflows the list (visited through the cell grid instead) must give the same product, bit for bit."""
+    """The CG product walks a per-step list of each PPE row's neighbours with their weights w_ab
+    (neighbors.PairList): it must hold exactly the brute-force pairs inside the support that take part in
+    the solve, and a row that overflows the list (visited through the cell grid instead, the weight
+    evaluated from the positions) must give the same product to round-off (the compiler may order a
+    product's last bits differently when the weight is evaluated inside it)."""
     from taichi_fsi.fluid import PClass
     from taichi_fsi.neighbors import brute_force_pairs
     fs = _tank(16)
@@ -186,8 +188,45 @@ def test_the_ppe_pair_list_holds_each_rows_neighbours_and_its_grid_fallback_give
     fs.ppe.pairs.count.from_numpy(np.concatenate([over, fs.ppe.pairs.count.to_numpy()[n:]]).astype(np.int32))
     assert fs.ppe.pairs.overflowed(n) == int(unknown.sum())
     through_grid = fs.apply_operator(v)
-    assert np.array_equal(listed, through_grid)
+    assert np.allclose(listed, through_grid, rtol=1e-12, atol=1e-12 * np.abs(listed).max())
     assert np.abs(listed).max() > 0
+
+
+def test_the_steps_pair_list_holds_every_neighbour_with_its_kernel_gradient():
+    """The geometry pass records every particle's neighbours inside the support at r* with grad W and r^2
+    (ParticleSet.pairs), which the boundary classes, the PPE rows, the correction and the coupling read
+    instead of the grid: the brute-force pairs, grad W of the kernel module's numpy twin, |r|^2."""
+    from taichi_fsi.neighbors import brute_force_pairs
+    from taichi_fsi.sph_kernel import dw_dr_np
+    fs = _tank(16)
+    _jittered(fs, 3, 0.2)
+    n, h = fs.n, fs.ps.h
+    fs.surface.geometry(0.0)
+    x = fs.ps.xs.to_numpy()[:n]
+    pl = fs.ps.pairs
+    count = pl.count.to_numpy()[:n]
+    index, grad, r2 = pl.index.to_numpy()[:n], pl.grad.to_numpy()[:n], pl.weight.to_numpy()[:n]
+    pairs = brute_force_pairs(x, 2.0 * h)
+    assert pl.overflowed(n) == 0
+    for i in range(n):
+        js = index[i, :count[i]]
+        assert sorted(js.tolist()) == sorted(j for (a, j) in pairs if a == i)
+        rab = x[i] - x[js]
+        r = np.linalg.norm(rab, axis=1)
+        assert np.allclose(r2[i, :count[i]], r * r, rtol=1e-12)
+        want = (dw_dr_np(r, h) / r)[:, None] * rab
+        assert np.allclose(grad[i, :count[i]], want, rtol=1e-10, atol=1e-12 * np.abs(want).max())
+    # a row that overflowed its list is visited through the grid: the same PPE rows
+    fs.surface.classify_boundary()
+    fs.ppe.assemble(1e-3)
+    b_listed, d_listed = fs.ppe.b.to_numpy()[:n], fs.ppe.diag.to_numpy()[:n]
+    pl.count.from_numpy(np.full(pl.count.shape[0], pl.per_row + 1, np.int32))
+    fs.surface.classify_boundary()
+    fs.ppe.assemble(1e-3)
+    assert pl.overflowed(n) == n
+    assert np.allclose(fs.ppe.b.to_numpy()[:n], b_listed, rtol=1e-12, atol=1e-12 * np.abs(b_listed).max())
+    assert np.allclose(fs.ppe.diag.to_numpy()[:n], d_listed, rtol=1e-12)
+    assert np.abs(b_listed).max() > 0
 
 
 def test_the_two_level_preconditioner_is_jacobi_plus_the_exact_galerkin_coarse_solve_on_the_cells():

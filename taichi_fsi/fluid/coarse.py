@@ -63,6 +63,15 @@ class TwoLevel:
         return has
 
     @ti.func
+    def _pair_coarse_listed(self, i, j, wab, acc: ti.template()):
+        # _pair_coarse on a recorded pair, with its recorded weight
+        op = self.op
+        if op.unknown(j):
+            kj = self.cid[self.pcell[j]]
+            if kj <= acc.k:
+                self.env[self.off[acc.k] + kj - self.first[acc.k]] -= wab
+
+    @ti.func
     def _pair_coarse(self, i, j, acc: ti.template()):
         # row k of A_c: -w_ij into column cid(cell j) for the unknowns j at or left of the diagonal
         op = self.op
@@ -120,7 +129,7 @@ class TwoLevel:
                     if op.unknown(i):
                         self.env[self.off[k] + k - self.first[k]] += op.diag[i]
                         acc = Row(k=k)
-                        op.pairs.for_each(i, op.ps.xs[i], grid, self._pair_coarse, acc)
+                        op.pairs.for_each_weighted(i, op.ps.xs[i], grid, self._pair_coarse_listed, self._pair_coarse, acc)
         for _ in range(1):  # envelope Cholesky, in place: A_c = L L^T
             if self.info[1] == 1:
                 for k in range(self.info[0]):

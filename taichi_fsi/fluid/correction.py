@@ -21,8 +21,6 @@ particles. It matters at the contact line, where the pressure, hence the wall's 
 import taichi as ti
 
 from .particles import Kind
-from ..sph_kernel import grad_w
-
 Grad = ti.types.struct(g=ti.types.vector(2, float), rmin=float)
 Guard = ti.types.struct(s=float, v=ti.types.vector(2, float))
 
@@ -41,19 +39,22 @@ class Correction:
         self.a_max = 0.0
 
     @ti.func
-    def _pair_gradp(self, i, j, acc: ti.template()):
+    def _pair_gradp_grid(self, i, j, acc: ti.template()):
+        gw, r2 = self.ps.pair_at(i, j)
+        if self.ps.near(i, j, r2):
+            self._pair_gradp(i, j, gw, r2, acc)
+
+    @ti.func
+    def _pair_gradp(self, i, j, gw, r2, acc: ti.template()):
+        # a recorded pair of the step (grad W, r^2)
         ps = self.ps
-        rab = ps.xs[i] - ps.xs[j]
-        r2 = rab.norm_sqr()
-        if ps.near(i, j, r2):
-            gw = grad_w(rab, ps.h)
-            if ti.static(self.corrected):  # eqs. [7, 13]
-                if ps.kind[j] == Kind.FLUID or ps.wet[j] != 0:
-                    acc.g += ps.volume(j) * (ps.p[j] - ps.p[i]) * (self.surf.L[i] @ gw)
-            else:  # eqs. [8, 10]
-                acc.g += ps.volume(j) * (ps.p[i] + ps.p[j]) * gw
-            if ps.kind[j] != Kind.FLUID and r2 < acc.rmin * acc.rmin:  # nearest boundary particle
-                acc.rmin = ti.sqrt(r2)
+        if ti.static(self.corrected):  # eqs. [7, 13]
+            if ps.kind[j] == Kind.FLUID or ps.wet[j] != 0:
+                acc.g += ps.volume(j) * (ps.p[j] - ps.p[i]) * (self.surf.L[i] @ gw)
+        else:  # eqs. [8, 10]
+            acc.g += ps.volume(j) * (ps.p[i] + ps.p[j]) * gw
+        if ps.kind[j] != Kind.FLUID and r2 < acc.rmin * acc.rmin:  # nearest boundary particle
+            acc.rmin = ti.sqrt(r2)
 
     @ti.func
     def _pair_guard(self, i, j, acc: ti.template()):
@@ -77,7 +78,7 @@ class Correction:
         for i in range(ps.n):
             if ps.kind[i] == Kind.FLUID:
                 acc = Grad(g=ti.Vector.zero(float, 2), rmin=self.contact * ps.dx)
-                ps.grid.for_each_neighbor(i, ps.xs[i], self._pair_gradp, acc)
+                ps.pairs.for_each_pair(i, ps.xs[i], ps.grid, self._pair_gradp, self._pair_gradp_grid, acc)
                 ps.gp[i] = acc.g
                 vn = self.visc.us[i] - dt / ps.rho * acc.g  # eq. [18]
                 if acc.rmin < self.contact * ps.dx:

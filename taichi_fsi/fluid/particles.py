@@ -21,14 +21,24 @@ a wall particle the motion carries out of the domain (a lifted gate) is parked t
 
 Volumes: every particle holds V = dx^2, a solid particle its own solid_dx^2 (``resolution.solid_dx``):
 :meth:`ParticleSet.volume` is the one place that decides it.
+
+The step's pairs (``pairs``, a :class:`~taichi_fsi.neighbors.PairList` with each pair's kernel gradient and
+one scalar): the geometry pass (:mod:`.surface`) records every neighbour inside the support at r* with
+grad W and r^2, and the passes after it at the same positions (the boundary's classes, the PPE's rows,
+the correction, the coupling's right-hand side) read them instead of walking the grid and evaluating the
+kernel again. The shift's pass A (:mod:`.shifting`) records its own at r^{n+1} into the same storage (with
+r instead of r^2), for its pass B, once the correction has moved the particles; pass C forgets them. A
+row not recorded since the last rebuild (or forgotten) is visited through the grid, so a pass never reads
+the pairs of another order or other positions.
 """
+import math
 from enum import IntEnum
 
 import numpy as np
 import taichi as ti
 
-from ..neighbors import CellGrid, DomainError
-from ..sph_kernel import SUPPORT
+from ..neighbors import CellGrid, DomainError, PairList
+from ..sph_kernel import SUPPORT, grad_w
 
 
 class Kind(IntEnum):
@@ -94,6 +104,11 @@ class ParticleSet:
         # wall index (layout id - n_fluid): a fluid particle in one of their cells is through the wall
         self.wall_inner = ti.field(ti.i32, max(self.n_wall, 1))
         self.grid = CellGrid(cfg.domain.min, cfg.domain.max, SUPPORT * self.h, n)
+        # a row's list holds twice the lattice count inside the support at the finest spacing (a row with
+        # more neighbours is visited through the grid)
+        dmin = min(self.dx, float(cfg.solid_dx)) if self.n_solid else self.dx
+        self.per_row = int(math.ceil(2.0 * math.pi * (SUPPORT * self.h / dmin) ** 2)) + 8
+        self.pairs = PairList(n, self.per_row, weighted=True, gradient=True)  # the step's pairs at r*
         self.remove = cfg.domain.outflow == "remove"
         self.moving = any(w.motion is not None for w in cfg.walls.values())  # walls with a motion
         if self.moving:  # 1 for each wall block (``blk`` of a wall particle) with a motion
@@ -175,6 +190,13 @@ class ParticleSet:
         """Density of the solid particle j (fluid-set index)."""
         k = self.oid[j] - self.solid_offset
         return self.solid.rho0[self.solid.block[k]]
+
+    @ti.func
+    def pair_at(self, i, j):
+        """(grad W_ij, r_ij^2) at r*, what the geometry pass records for a neighbour (a visit of the grid
+        where a row's list overflowed)."""
+        rab = self.xs[i] - self.xs[j]
+        return grad_w(rab, self.h), rab.norm_sqr()
 
     @ti.func
     def near(self, i, j, r2):
@@ -264,6 +286,7 @@ class ParticleSet:
                 k -= self.n_fluid
             raise DomainError(k, e.position, f"{what} particle") from None
         self.grid.permute(self.state, self.n)
+        self.pairs.clear()  # recorded in the old order: the grid until the geometry pass records them
         return removed, first
 
     def gone(self):

@@ -41,14 +41,12 @@ After the solve: the blend, P_surf on the SURFACE particles and P = 0 on the oth
 and with ``wall_pressure: adami_strict`` the boundary pressure seen by the gradient re-extrapolated
 from the fluid (Adami et al. 2012), hydrostatic to the wall particle, clamped at 0.
 """
-import math
-
 import numpy as np
 import taichi as ti
 
 from .particles import Kind, PClass, lattice_distances
 from ..neighbors import PairList
-from ..sph_kernel import SUPPORT, dw_dr_np, grad_w, r_dw_dr, w, w_np
+from ..sph_kernel import SUPPORT, dw_dr_np, r_dw_dr, w, w_np
 
 Div = ti.types.struct(div=float, diag=float, bdir=float, n_surf=ti.i32, near=float, cnt=ti.i32, ws=float, wps=float)
 Sum = ti.types.struct(s=float, v=ti.types.vector(2, float))
@@ -83,8 +81,7 @@ class PressurePoisson:
         self.near_fs = ti.field(ti.i32, n)  # free-surface particle or a neighbour of one
         # the rows' neighbours, recorded by assemble and walked by every product; sized for twice the
         # lattice count inside the support at the finest spacing (a row with more uses the grid)
-        dmin = min(ps.dx, float(cfg.solid_dx)) if ps.n_solid else ps.dx
-        self.pairs = PairList(n, int(math.ceil(2.0 * math.pi * (SUPPORT * ps.h / dmin) ** 2)) + 8)
+        self.pairs = PairList(n, ps.per_row, weighted=True)
 
     def attach(self, cg):
         self.cg = cg
@@ -108,30 +105,34 @@ class PressurePoisson:
 
     # ---- the rows -------------------------------------------------------------------------------
     @ti.func
-    def _pair_div(self, i, j, acc: ti.template()):
+    def _pair_div_grid(self, i, j, acc: ti.template()):
+        gw, r2 = self.ps.pair_at(i, j)
+        if self.ps.near(i, j, r2):
+            self._pair_div(i, j, gw, r2, acc)
+
+    @ti.func
+    def _pair_div(self, i, j, gw, r2, acc: ti.template()):
+        # a recorded pair of the step (grad W, r^2)
         ps, surf = self.ps, self.surf
-        rab = ps.xs[i] - ps.xs[j]
-        r2 = rab.norm_sqr()
-        if ps.near(i, j, r2):
-            gc = surf.L[i] @ grad_w(rab, ps.h)
-            if ps.kind[i] == Kind.FLUID or ps.kind[j] == Kind.FLUID:
-                acc.div += ps.volume(j) * (self.visc.us[j] - self.visc.us[i]).dot(gc)  # eq. [17]
-            cj = surf.cls[j]
-            if cj != PClass.IDLE:
-                self.pairs.put(i, acc.cnt, j)  # the pairs of row i that _pair_apply acts on
-                acc.cnt += 1
-                wab = self.wab(i, j, r2)
-                acc.diag += wab
-                if self.dirichlet(cj):
-                    acc.bdir += wab * ps.p[j]  # Dirichlet value (SURFACE: P_surf, DRY: 0; tests set others)
-                    if cj == PClass.SURFACE:
-                        acc.n_surf += 1
-                        acc.near = 1.0
-                        acc.ws += wab
-                        acc.wps += wab * ps.p[j]
-                if ti.static(self.row_blend):
-                    if cj == PClass.BLEND:  # how close to Dirichlet the nearest-to-surface neighbour is
-                        acc.near = ti.max(acc.near, 1.0 - surf.alpha(surf.div_r[j]))
+        gc = surf.L[i] @ gw
+        if ps.kind[i] == Kind.FLUID or ps.kind[j] == Kind.FLUID:
+            acc.div += ps.volume(j) * (self.visc.us[j] - self.visc.us[i]).dot(gc)  # eq. [17]
+        cj = surf.cls[j]
+        if cj != PClass.IDLE:
+            wab = self.wab(i, j, r2)
+            self.pairs.put_weighted(i, acc.cnt, j, wab)  # the pairs (and weights) the product acts on
+            acc.cnt += 1
+            acc.diag += wab
+            if self.dirichlet(cj):
+                acc.bdir += wab * ps.p[j]  # Dirichlet value (SURFACE: P_surf, DRY: 0; tests set others)
+                if cj == PClass.SURFACE:
+                    acc.n_surf += 1
+                    acc.near = 1.0
+                    acc.ws += wab
+                    acc.wps += wab * ps.p[j]
+            if ti.static(self.row_blend):
+                if cj == PClass.BLEND:  # how close to Dirichlet the nearest-to-surface neighbour is
+                    acc.near = ti.max(acc.near, 1.0 - surf.alpha(surf.div_r[j]))
 
     @ti.func
     def _density_source(self, i, c, acc, ai, bi, dt):
@@ -201,7 +202,7 @@ class PressurePoisson:
                 self.diag[i] = 1.0
             else:
                 acc = Div(div=0.0, diag=0.0, bdir=0.0, n_surf=0, near=0.0, cnt=0, ws=0.0, wps=0.0)
-                ps.grid.for_each_neighbor(i, ps.xs[i], self._pair_div, acc)
+                ps.pairs.for_each_pair(i, ps.xs[i], ps.grid, self._pair_div, self._pair_div_grid, acc)
                 self.pairs.close(i, acc.cnt)
                 bi = -self.rho / dt * acc.div * (ps.volume(i) / ps.V) + acc.bdir  # row scaled by V_i / V
                 ai = surf.alpha(surf.div_r[i])  # 1 for interior particles
@@ -218,6 +219,18 @@ class PressurePoisson:
             self.solid_term.rhs()  # top-level loops of their own, after every row's b
 
     # ---- the product ----------------------------------------------------------------------------
+    @ti.func
+    def _pair_listed(self, i, j, wab, acc: ti.template()):
+        # _pair_apply on a recorded pair, with the weight assemble computed
+        ps, cg = self.ps, self.cg
+        dj = 0.0
+        if not self.dirichlet(self.surf.cls[j]):
+            dj = cg.z[j] + acc.v[1] * cg.d[j]
+        acc.s += wab * (acc.v[0] - dj)
+        if ti.static(self.with_solid):
+            if ps.kind[i] == Kind.FLUID and ps.kind[j] == Kind.SOLID:
+                acc.s -= self.solid_term.pair(j, ps.xs[i] - ps.xs[j])
+
     @ti.func
     def _pair_apply(self, i, j, acc: ti.template()):
         # acc.s += w_ab (dn_a - dn_b), dn = z + beta d (the CG direction update, fused); acc.v = (dn_a, beta)
@@ -244,7 +257,7 @@ class PressurePoisson:
     def row_product(self, i, di, beta):
         """(A dn)_i with dn = z + beta d of the attached CG (di = dn_i)."""
         acc = Sum(s=0.0, v=ti.Vector([di, beta]))
-        self.pairs.for_each(i, self.ps.xs[i], self.ps.grid, self._pair_apply, acc)
+        self.pairs.for_each_weighted(i, self.ps.xs[i], self.ps.grid, self._pair_listed, self._pair_apply, acc)
         acc.s += self.dshift[i] * di
         return acc.s
 

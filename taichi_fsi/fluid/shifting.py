@@ -26,7 +26,9 @@ Pass C: move the particles and write the corrected fields.
 Neighbour search: the fluid step's cell list was built on the predicted positions r*; shifting
 evaluates distances at r^{n+1}, which differ from r* by dt |u^{n+1} - u^n| / 2 (a small fraction of
 h at CFL <= 0.5), so only pairs at the very edge of the support (W ~ 0) can be missed. This avoids a
-second binning per step; the choice is documented here as METHOD.md asks.
+second binning per step; the choice is documented here as METHOD.md asks. Pass A records each fluid
+particle's neighbours inside the support with grad W and r (the particle set's ``pairs``), and pass B
+walks that list instead of the grid.
 
 Walls (``shifting.dry_walls``): with ``wall`` (the default) every boundary particle counts in div r, L, the
 normal, dr and the Taylor gradients, also the ones the fluid solver marks *dry* (above the water
@@ -63,7 +65,7 @@ class ShiftClass(IntEnum):
 
 
 PassA = ti.types.struct(dr=ti.types.vector(2, float), div_r=float, M=ti.types.matrix(2, 2, float),
-                        gc=ti.types.vector(2, float), nnb=ti.i32)
+                        gc=ti.types.vector(2, float), nnb=ti.i32, cnt=ti.i32)
 PassB = ti.types.struct(near=float, n=ti.types.vector(2, float), gv=ti.types.matrix(2, 2, float),
                         gp=ti.types.vector(2, float), rb=float)
 
@@ -123,14 +125,17 @@ class Shifter:
         f = self.f
         rab = f.x[i] - f.x[j]
         r = rab.norm()
-        if j != i and r < SUPPORT * f.h and self._seen(j):
+        if j != i and r < SUPPORT * f.h:
             gw = grad_w(rab, f.h)
-            Vj = f.volume(j)
-            acc.dr += Vj * w(r, f.h) * rab  # eq. [23]
-            acc.div_r += -Vj * rab.dot(gw)
-            acc.M += Vj * gw.outer_product(-rab)
-            acc.gc += Vj * gw
-            acc.nnb += 1
+            f.pairs.put_pair(i, acc.cnt, j, gw, r)  # pass B's pairs, at r^{n+1}
+            acc.cnt += 1
+            if self._seen(j):
+                Vj = f.volume(j)
+                acc.dr += Vj * w(r, f.h) * rab  # eq. [23]
+                acc.div_r += -Vj * rab.dot(gw)
+                acc.M += Vj * gw.outer_product(-rab)
+                acc.gc += Vj * gw
+                acc.nnb += 1
 
     @ti.kernel
     def _pass_a(self):
@@ -138,8 +143,9 @@ class Shifter:
         for i in range(f.n):
             if f.kind[i] == Kind.FLUID:
                 acc = PassA(dr=ti.Vector.zero(float, 2), div_r=0.0, M=ti.Matrix.zero(float, 2, 2),
-                            gc=ti.Vector.zero(float, 2), nnb=0)
+                            gc=ti.Vector.zero(float, 2), nnb=0, cnt=0)
                 f.grid.for_each_neighbor(i, f.xs[i], self._pair_a, acc)
+                f.pairs.close(i, acc.cnt)
                 self.div_r[i] = acc.div_r
                 Lm = inverse_or_identity(acc.M, 0.1)
                 self.L[i] = Lm
@@ -162,12 +168,19 @@ class Shifter:
 
     # ---- pass B ---------------------------------------------------------------------------------
     @ti.func
-    def _pair_b(self, i, j, acc: ti.template()):
+    def _pair_b_grid(self, i, j, acc: ti.template()):
         f = self.f
         rab = f.x[i] - f.x[j]
         r = rab.norm()
-        if j != i and r < SUPPORT * f.h and self._seen(j):
-            gc = self.L[i] @ grad_w(rab, f.h)
+        if j != i and r < SUPPORT * f.h:
+            self._pair_b(i, j, grad_w(rab, f.h), r, acc)
+
+    @ti.func
+    def _pair_b(self, i, j, gw, r, acc: ti.template()):
+        # a pair pass A recorded (grad W, r)
+        f = self.f
+        if self._seen(j):
+            gc = self.L[i] @ gw
             vj = f.v[j]
             if f.kind[j] != Kind.FLUID:
                 vj = f.vb[j]  # prescribed boundary velocity (walls; solid particles: their own)
@@ -205,7 +218,7 @@ class Shifter:
             if f.kind[i] == Kind.FLUID:
                 acc = PassB(near=1e30, n=ti.Vector.zero(float, 2), gv=ti.Matrix.zero(float, 2, 2),
                             gp=ti.Vector.zero(float, 2), rb=1e30)
-                f.grid.for_each_neighbor(i, f.xs[i], self._pair_b, acc)
+                f.pairs.for_each_pair(i, f.xs[i], f.grid, self._pair_b, self._pair_b_grid, acc)
                 c = self.cls[i]
                 d = self.dr[i]
                 dn = d.norm()
@@ -235,6 +248,7 @@ class Shifter:
         f = self.f
         for i in range(f.n):
             if f.kind[i] == Kind.FLUID:
+                f.pairs.forget(i)  # pass A's pairs were at r^{n+1} before the shift
                 f.x[i] += self.dr[i]
                 f.v[i] = self.v_new[i]
                 if self.surf.cls[i] != PClass.SURFACE:  # Dirichlet particles keep P = 0

@@ -35,7 +35,7 @@ from ..sph_kernel import SUPPORT, grad_w, w, w_np
 
 Geo = ti.types.struct(div_r=float, M=ti.types.matrix(2, 2, float), G=ti.types.matrix(2, 2, float),
                       lap_u=ti.types.vector(2, float), sigma=float,
-                      gs=ti.types.vector(2, float))
+                      gs=ti.types.vector(2, float), cnt=ti.i32)
 Wet = ti.types.struct(ws=float, wsurf=float, u=ti.types.vector(2, float))
 
 
@@ -76,6 +76,8 @@ class Surface:
         r2 = rab.norm_sqr()
         if ps.near(i, j, r2):
             gw = grad_w(rab, ps.h)
+            ps.pairs.put_pair(i, acc.cnt, j, gw, r2)  # the step's pairs (particles.py)
+            acc.cnt += 1
             Vj = ps.volume(j)
             if ps.kind[j] == Kind.FLUID or ps.wet[j] != 0:  # dry boundary particles count as air
                 acc.div_r += -Vj * rab.dot(gw)  # eq. [21]
@@ -97,8 +99,9 @@ class Surface:
         for i in range(ps.n):
             acc = Geo(div_r=0.0, M=ti.Matrix.zero(float, 2, 2), G=ti.Matrix.zero(float, 2, 2),
                       lap_u=ti.Vector.zero(float, 2), sigma=ps.volume(i) * w(0.0, ps.h),
-                      gs=ti.Vector.zero(float, 2))
+                      gs=ti.Vector.zero(float, 2), cnt=0)
             ps.grid.for_each_neighbor(i, ps.xs[i], self._pair_geo, acc)
+            ps.pairs.close(i, acc.cnt)
             self.div_r[i] = acc.div_r
             self.sigma[i] = acc.sigma
             Lm = ti.Matrix.identity(float, 2)
@@ -126,10 +129,10 @@ class Surface:
 
     # ---- the boundary's classes -----------------------------------------------------------------
     @ti.func
-    def _pair_wet(self, i, j, acc: ti.template()):
-        # over fluid neighbours f: sum W, sum (1 - alpha_f) W, sum W u*_f
+    def _pair_wet(self, i, j, gw, r2, acc: ti.template()):
+        # over fluid neighbours f: sum W, sum (1 - alpha_f) W, sum W u*_f (a recorded pair)
         ps = self.ps
-        r = (ps.xs[i] - ps.xs[j]).norm()
+        r = ti.sqrt(r2)
         if ps.kind[j] == Kind.FLUID and r < SUPPORT * ps.h:
             wk = w(r, ps.h)
             a = 0.0
@@ -138,6 +141,12 @@ class Surface:
             acc.ws += wk
             acc.wsurf += (1.0 - a) * wk
             acc.u += wk * self.visc.us[j]
+
+    @ti.func
+    def _pair_wet_grid(self, i, j, acc: ti.template()):
+        gw, r2 = self.ps.pair_at(i, j)
+        if self.ps.near(i, j, r2):
+            self._pair_wet(i, j, gw, r2, acc)
 
     @ti.kernel
     def classify_boundary(self):
@@ -149,7 +158,7 @@ class Surface:
         for i in range(ps.n):
             if ps.kind[i] != Kind.FLUID:
                 acc = Wet(ws=0.0, wsurf=0.0, u=ti.Vector.zero(float, 2))
-                ps.grid.for_each_neighbor(i, ps.xs[i], self._pair_wet, acc)
+                ps.pairs.for_each_pair(i, ps.xs[i], ps.grid, self._pair_wet, self._pair_wet_grid, acc)
                 wet = 1 if acc.wsurf <= 0.5 * acc.ws or acc.ws >= self.wet_ws else 0
                 c = PClass.IDLE
                 if acc.ws > 0.0:
