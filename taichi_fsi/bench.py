@@ -11,7 +11,11 @@ The first outer step includes Taichi's JIT compilation; ``compile_s`` reports it
 The scenes are the repository's ``scenes/`` (``scene_file``: an editable install's checkout, else the current
 folder), so a plain ``pip install .`` runs the bench from the repository root.
 Comparisons are per particle and simulated second: ``us_per_particle_sim_s`` =
-wall_warm_s / (particles x sim_time) in microseconds.
+wall_warm_s / (particles x sim_time) in microseconds; ``step_us_per_particle_sim_s`` the same of the steps
+alone (summary.json ``timers_s.stepping`` less the compilation), which is what a peer code's own step timer
+measures. ``--splishsplash PATH`` runs SPlisHSPlasH's DFSPH on the DFSPH case beside ours
+(:mod:`taichi_fsi.peers`). ``bench.md`` is the table of every run, with each DFSPH-case run's step time as a
+multiple of the peer's.
 """
 import csv
 import io
@@ -73,9 +77,9 @@ CASES = {
 }
 
 COLUMNS = ["scene", "option_set", "precision", "dx", "particles", "fluid", "wall", "solid", "sim_time", "steps",
-           "solid_substeps", "status", "wall_s", "compile_s", "wall_warm_s", "neighbors_s", "pcg_s", "solid_s",
-           "render_s", "render_share", "particle_steps_per_s", "us_per_particle_sim_s", "pcg_mean_iters",
-           "pcg_max_iters"]
+           "solid_substeps", "status", "wall_s", "compile_s", "wall_warm_s", "step_s", "neighbors_s", "pcg_s",
+           "solid_s", "render_s", "render_share", "particle_steps_per_s", "us_per_particle_sim_s",
+           "step_us_per_particle_sim_s", "pcg_mean_iters", "pcg_max_iters"]
 
 
 def run_scene_process(scene: str, overrides, folder: Path, end=None, precision="f64", render=True, timeout=None,
@@ -120,15 +124,17 @@ def row_from_summary(case, opt, prec, dx, s):
     warm = max(wall - comp, 1e-9)
     psteps = p.get("fluid", 0) * s.get("steps", 0) + p.get("solid", 0) * s.get("solid_substeps", 0)
     sim_t = s.get("sim_time", 0.0)
+    step_s = max(tm.get("stepping", wall) - comp, 1e-9)
     row = {"scene": case.scene, "option_set": opt, "precision": prec, "dx": dx,
            "particles": sum(p.values()), "fluid": p.get("fluid", 0), "wall": p.get("wall", 0),
            "solid": p.get("solid", 0), "sim_time": sim_t, "steps": s.get("steps"),
            "solid_substeps": s.get("solid_substeps"), "status": s.get("status"), "wall_s": wall,
-           "compile_s": comp, "wall_warm_s": warm, "neighbors_s": tm.get("fluid_rebuild", 0.0),
+           "compile_s": comp, "wall_warm_s": warm, "step_s": step_s, "neighbors_s": tm.get("fluid_rebuild", 0.0),
            "pcg_s": tm.get("fluid_pcg", 0.0), "solid_s": tm.get("solid", 0.0), "render_s": tm.get("render", 0.0),
            "render_share": tm.get("render", 0.0) / wall if wall else 0.0,
            "particle_steps_per_s": psteps / warm,
            "us_per_particle_sim_s": 1e6 * warm / max(n_moving * sim_t, 1e-12),
+           "step_us_per_particle_sim_s": 1e6 * step_s / max(n_moving * sim_t, 1e-12),
            "pcg_mean_iters": s.get("pcg", {}).get("mean_iters", 0), "pcg_max_iters": s.get("pcg", {}).get("max_iters", 0)}
     for k, v in s.get("metrics", {}).items():
         if isinstance(v, (int, float)):
@@ -136,13 +142,23 @@ def row_from_summary(case, opt, prec, dx, s):
     return row
 
 
-def run_bench(out=None, scenes=None, quick=False, log=print):
+PEER_CASE = "dam_break_dfsph"  # the case the peer codes run beside ours
+
+
+def run_bench(out=None, scenes=None, quick=False, log=print, splishsplash=None):
+    """Every case's points (results.csv, pareto_<scene>.png, bench.md); with ``splishsplash`` (the path of
+    SPlisHSPlasH's SPHSimulator) its DFSPH run of the DFSPH case too."""
     out = Path(out or "renders/bench")
     names = scenes or list(CASES)
     for name in names:
         if name not in CASES:
             raise ValueError(f"unknown scene {name!r} (known: {', '.join(CASES)})")
         scene_file(name)  # every scene found before the first run starts
+    if splishsplash:
+        from .peers import check_binary
+        check_binary(splishsplash)
+        if PEER_CASE not in names:
+            raise ValueError(f"--splishsplash runs beside the {PEER_CASE} case, which this bench leaves out")
     out.mkdir(parents=True, exist_ok=True)
     rows = []
     for name in names:
@@ -158,6 +174,16 @@ def run_bench(out=None, scenes=None, quick=False, log=print):
                 log(f"  {r.get('status')}: wall {r.get('wall_s', 0):.1f} s{err}")
                 rows.append(r)
                 write_results(out, rows)
+        if name == PEER_CASE and splishsplash:
+            from .config import load_scene
+            from .peers import run_splishsplash
+            cfg, _ = load_scene(scene_file(name), [f"resolution.dx={dxs[0]}", f"time.end={end}"])
+            log(f"bench: {name} [SPlisHSPlasH DFSPH] dx = {dxs[0]:g} ...")
+            r = dict(run_splishsplash(splishsplash, cfg, out / "runs" / f"{name}__splishsplash"), scene=name)
+            log(f"  ok: its steps {r['step_s']:.2f} s, {r['fluid']} particles")
+            rows.append(r)
+            write_results(out, rows)
+    write_table(out, rows)
     for name in {r["scene"] for r in rows}:
         pareto_plot(out, name, [r for r in rows if r["scene"] == name], CASES[name].main_error)
     return rows
@@ -194,6 +220,27 @@ def replot(out):
         rows = list(csv.DictReader(f))
     return [pareto_plot(out, name, [r for r in rows if r["scene"] == name], CASES[name].main_error)
             for name in sorted({r["scene"] for r in rows}) if name in CASES]
+
+
+def write_table(out, rows):
+    """bench.md: one line per run (particle-steps per second, compile time, step time per particle and
+    simulated second), and for the DFSPH case each run's step time as a multiple of the peer's."""
+    from .output import atomic_write_text
+    peer = next((r for r in rows if r.get("option_set") == "splishsplash_dfsph"), None)
+    lines = ["| scene | option set | dx | particles | steps | particle-steps / s | compile [s] | steps' time [s] | "
+             "us / particle / simulated s | PCG it / step | x SPlisHSPlasH |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        if r.get("status") != "ok":
+            lines.append(f"| {r['scene']} | {r['option_set']} | {r['dx']:g} | {r.get('status')} | | | | | | | |")
+            continue
+        ratio = ""
+        if peer is not None and r["scene"] == PEER_CASE:
+            ratio = f"{r['step_us_per_particle_sim_s'] / peer['step_us_per_particle_sim_s']:.2f}"
+        name = "SPlisHSPlasH DFSPH" if r is peer else r["option_set"]
+        lines.append(f"| {r['scene']} | {name} | {r['dx']:g} | {r['particles']} | {r.get('steps') or ''} | "
+                     f"{r['particle_steps_per_s']:.3g} | {r['compile_s']:.1f} | {r['step_s']:.2f} | "
+                     f"{r['step_us_per_particle_sim_s']:.0f} | {r.get('pcg_mean_iters', '') and round(r['pcg_mean_iters'], 1)} | {ratio} |")
+    atomic_write_text(Path(out) / "bench.md", "\n".join(lines) + "\n")
 
 
 def write_results(out, rows):

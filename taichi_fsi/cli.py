@@ -205,8 +205,8 @@ def cmd_bench(args):
         return 0
     try:
         rows = run_bench(out=args.out, scenes=args.scene or None, quick=args.quick,
-                         log=lambda m: print(m, file=sys.stderr))
-    except (ValueError, FileNotFoundError) as e:
+                         log=lambda m: print(m, file=sys.stderr), splishsplash=args.splishsplash)
+    except (ValueError, FileNotFoundError, RuntimeError) as e:
         print(f"taichi-fsi: bench: {e}", file=sys.stderr)
         return 2
     print(f"bench: {len(rows)} runs -> {args.out}/results.csv", file=sys.stderr)
@@ -299,6 +299,8 @@ def build_parser():
     p.add_argument("--quick", action="store_true", help="a subset that runs in a few minutes")
     p.add_argument("--profile", action="store_true",
                    help="time per kernel of a short run of the DFSPH case and the gate: profile_<scene>.md")
+    p.add_argument("--splishsplash", default=None, metavar="PATH",
+                   help="SPlisHSPlasH's SPHSimulator: run its DFSPH on the DFSPH case beside ours")
     p.set_defaults(fn=cmd_bench)
     p = sub.add_parser("validate", help="every benchmark scene against its references and bounds "
                                          "(validation.md, validation.json, figures)")

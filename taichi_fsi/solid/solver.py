@@ -36,9 +36,11 @@ from .materials import MODELS, material_cauchy, material_pk1, strain_energy
 from .reference import ReferencePairs, initial_velocity, mirror_partners
 
 # Bodies of at most this many particles run all the sub-steps of a fluid step in one launch on one
-# thread (SolidSolver._steps_serial); larger ones one launch per sub-step, each pass parallel. A parallel
-# pass costs some tens of microseconds to launch and dispatch, more than a few hundred particles' work.
-SERIAL_PARTICLES = 2000
+# thread (SolidSolver._steps_serial); larger ones one launch per sub-step, each pass parallel on every
+# core. A parallel pass costs some tens of microseconds to launch and dispatch: on 2 cores the plate's
+# 1,040 particles take 4.5-4.8 ms an outer step serial against 9.3-10.7 in parallel, its 4,160 the same
+# either way (27-31 ms).
+SERIAL_PARTICLES = 4000
 
 
 @ti.data_oriented
