@@ -91,12 +91,11 @@ def test_pcg_solves_manufactured_poisson_and_error_falls_with_dx():
 
 def test_the_pcg_dot_products_are_summed_in_a_fixed_order():
     """r.r and r.z of the PCG are sums in an order that does not depend on how the threads run: each
-    particle's term into a field, chunks of RED_CHUNK particles each summed by one thread, then the
-    chunk sums added serially in chunk order. (Within a chunk the order is the one the compiler fixed:
-    Taichi's fast math lets LLVM vectorise the loop, so it is not strictly left to right; session 13
-    found this test's earlier left-to-right check passing by luck.) A parallel atomic sum adds in the
-    order the threads happen to run, and two runs of the elastic gate drifted apart from the last bit at
-    ~0.05 s to millimetres by 0.1 s."""
+    particle's term into a field, then on one thread chunks of RED_CHUNK terms and the chunk sums in
+    order (within a chunk the order is the one the compiler fixed: Taichi's fast math lets LLVM vectorise
+    the loop). A parallel atomic sum adds in the order the threads happen to run, and two runs of the
+    elastic gate drifted apart from the last bit at ~0.05 s to millimetres by 0.1 s. Checked: the sums
+    against numpy's, and the same bits at every repetition."""
     from taichi_fsi.fluid.pcg import RED_CHUNK
     fs = _tank(32)
     n = fs.n
@@ -109,21 +108,9 @@ def test_the_pcg_dot_products_are_summed_in_a_fixed_order():
     fs.pcg.start()
     r, z = fs.pcg.r.to_numpy()[:n], fs.pcg.z.to_numpy()[:n]
     rr, rz = float(fs.pcg.red[2]), float(fs.pcg.red[1])
-    part = fs.pcg.part.to_numpy()[:fs.pcg.n_chunks]
-    assert fs.pcg.n_chunks == -(-n // RED_CHUNK)
-
-    def serial(v):
-        total = 0.0
-        for x in v:
-            total += float(x)
-        return total
-
-    assert rr == serial(part[:, 0]) and rz == serial(part[:, 1])  # the chunks in order, exactly
-    for c in range(fs.pcg.n_chunks):  # each chunk holds its own particles' terms
-        sl = slice(c * RED_CHUNK, (c + 1) * RED_CHUNK)
-        assert abs(part[c, 0] - np.sum((r * r)[sl])) <= 1e-13 * max(np.sum((r * r)[sl]), 1e-300)
-        assert abs(part[c, 1] - np.sum((r * z)[sl])) <= 1e-13 * max(abs(np.sum((r * z)[sl])), 1e-300)
+    assert fs.pcg.n_chunks == -(-n // RED_CHUNK) > 4
     assert abs(rr - float(np.sum(r * r))) < 1e-12 * rr
+    assert abs(rz - float(np.sum(r * z))) < 1e-12 * abs(rz)
     for _ in range(3):  # the same bits every time
         fs.pcg._reduce_into(2, 1)
         assert float(fs.pcg.red[2]) == rr and float(fs.pcg.red[1]) == rz

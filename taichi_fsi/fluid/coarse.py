@@ -165,17 +165,16 @@ class TwoLevel:
         act = 0: an inactive CG iteration, nothing done."""
         op = self.op
         grid = op.ps.grid
-        for k in range(self.info[0]):
-            if act == 1:
-                c = self.row_cell[k]
-                s = 0.0
-                for i in range(grid.cell_start[c], grid.cell_start[c + 1]):
-                    if op.unknown(i):
-                        s += r[i]
-                self.rc[k] = s
-        for _ in range(1):
+        for _ in range(1):  # one thread: the restriction's ~10^4 additions cost less than a parallel launch
             if self.info[1] == 1 and act == 1:
                 nc = self.info[0]
+                for k in range(nc):  # rc = P^T r
+                    c = self.row_cell[k]
+                    s = 0.0
+                    for i in range(grid.cell_start[c], grid.cell_start[c + 1]):
+                        if op.unknown(i):
+                            s += r[i]
+                    self.rc[k] = s
                 for k in range(nc):  # L y = rc
                     fk = self.first[k]
                     ok_ = self.off[k]

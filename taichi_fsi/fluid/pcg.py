@@ -14,8 +14,9 @@ The solver takes an *operator* and a *preconditioner*:
   :class:`~taichi_fsi.fluid.coarse.TwoLevel`.
 
 Alpha, beta and the stopping test stay on the device: one kernel launch per iteration, which returns
-the new residual (the host's only read of the iteration) for the host to stop. Dot products are summed in a fixed order: each row's
-term into a field, chunks of RED_CHUNK rows summed in parallel, the chunk sums serially; a parallel
+the new residual (the host's only read of the iteration) for the host to stop. Dot products are summed
+in a fixed order: each row's term into a field, then on one thread chunks of RED_CHUNK rows and the
+chunk sums in order; a parallel
 ``red[k] += term`` adds in the order the threads happen to run, so two runs of the same scene would
 differ in the last bits and, in a chaotic flow (the elastic gate), by millimetres after 0.1 s.
 """
@@ -49,7 +50,8 @@ class Jacobi:
 
 @ti.data_oriented
 class PCG:
-    """Owns the CG vectors and reductions (red: 0 d.q, 1 r.z, 2 r.r, 3 |b|^2, 4 previous r.z, 5 iterations)."""
+    """Owns the CG vectors and reductions (red: 0 d.q, 1 r.z, 2 r.r, 3 |b|^2, 4 previous r.z, 5 iterations,
+    6 alpha)."""
 
     def __init__(self, op, precond, tol, max_iter):
         self.op, self.M = op, precond
@@ -61,36 +63,30 @@ class PCG:
         self.q = ti.field(float, m)
         self.d = ti.field(float, m)  # CG direction
         self.dn = ti.field(float, m)  # next direction (written by the product, copied to d by the update)
-        self.red = ti.field(float, 6)
+        self.red = ti.field(float, 7)
         self.n_chunks = (m + RED_CHUNK - 1) // RED_CHUNK
         self.term = ti.Vector.field(2, float, m)  # per-row terms of the dot products (summed in order)
-        self.part = ti.Vector.field(2, float, self.n_chunks)  # their chunk sums
         op.attach(self)
 
     # ---- ordered reductions ---------------------------------------------------------------------
     @ti.func
-    def _sum_terms(self):
-        """Chunk sums of the per-row terms, each chunk by one thread in a fixed order (top-level: parallel)."""
+    def _ordered_sum(self):
+        """The sums of term[:, 0] and term[:, 1] in a fixed order: each chunk of RED_CHUNK rows, then the chunk
+        sums in chunk order (call inside a one-iteration loop: one thread; ~10^4 additions take less than
+        launching a parallel pass)."""
+        t = ti.Vector([0.0, 0.0])
         for c in range(self.n_chunks):
             s = ti.Vector([0.0, 0.0])
             for i in range(c * RED_CHUNK, ti.min((c + 1) * RED_CHUNK, self.n)):
                 s += self.term[i]
-            self.part[c] = s
-
-    @ti.func
-    def _total(self):
-        """The chunk sums added in chunk order (call inside a one-iteration loop: serial)."""
-        t = ti.Vector([0.0, 0.0])
-        for c in range(self.n_chunks):
-            t += self.part[c]
+            t += s
         return t
 
     @ti.kernel
     def _reduce_into(self, k0: ti.i32, k1: ti.i32):
         """red[k0], red[k1] = the ordered sums of term[:, 0], term[:, 1] (k < 0: not stored)."""
-        self._sum_terms()
         for _ in range(1):
-            t = self._total()
+            t = self._ordered_sum()
             if k0 >= 0:
                 self.red[k0] = t[0]
             if k1 >= 0:
@@ -162,16 +158,17 @@ class PCG:
         for i in range(self.n):  # q = A (z + beta d)
             if act == 1 and op.unknown(i):
                 self.term[i][0] = self._apply_row(i, beta)
-        self._sum_terms()
         for _ in range(1):
-            self.red[0] = self._total()[0]  # d.q (inactive: unused)
-        alpha = 0.0
-        if act == 1:
-            if self.red[0] > 0.0:
-                alpha = self.red[1] / self.red[0]
-            self.red[4] = self.red[1]
-            self.red[5] += 1.0
+            self.red[0] = self._ordered_sum()[0]  # d.q (inactive: unused)
+            alpha = 0.0
+            if act == 1:
+                if self.red[0] > 0.0:
+                    alpha = self.red[1] / self.red[0]
+                self.red[4] = self.red[1]
+                self.red[5] += 1.0
+            self.red[6] = alpha
         for i in range(self.n):  # p += alpha d, r -= alpha q, z = M^-1 r
+            alpha = self.red[6]
             if act == 1 and op.unknown(i):
                 dn = self.dn[i]
                 self.d[i] = dn
@@ -191,14 +188,13 @@ class PCG:
                     zi = M.value(i, ri)
                     self.z[i] = zi
                     self.term[i][1] = ri * zi
-        self._sum_terms()  # (inactive: the terms are unchanged, so are r.z and r.r)
-        for _ in range(1):
-            t = self._total()
+        rr = -1.0
+        for _ in range(1):  # (inactive: the terms are unchanged, so are r.z and r.r)
+            t = self._ordered_sum()
             self.red[1] = t[1]
             self.red[2] = t[0]
-        rr = -1.0
-        if act == 1:
-            rr = self.red[2]
+            if act == 1:
+                rr = t[0]
         return rr
 
     def apply(self, beta: float):
