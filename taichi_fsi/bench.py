@@ -60,8 +60,8 @@ CASES = {
                               quick_dxs=(0.004, 0.002), quick_end=0.6),
     # the front against Koshizuka & Oka's MPS run, the same instantaneous release (the experiments' gate lags it)
     "dam_break": Case("dam_break", "front_rms_error_koshizuka_oka1996_front_mps_numerical", (0.0073, 0.00487, 0.00365), 0.27,
-                      options={"no_shift": ["shifting.scheme=none"],
-                               "paper_shift_two_level": ["shifting.scheme=paper"],  # the scene
+                      options={"paper_shift_two_level": ["shifting.scheme=paper"],  # the scene (first: --quick's)
+                               "no_shift": ["shifting.scheme=none"],
                                "paper_shift_jacobi": ["shifting.scheme=paper", "fluid_solver.pcg.preconditioner=jacobi"]},
                       quick_dxs=(0.0073, 0.00487), quick_end=0.25),
     # speed only: SPlisHSPlasH's 2D dam-break geometry at its 0.02 m spacing (the benchmark issue's DFSPH figure)
