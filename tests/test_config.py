@@ -54,6 +54,7 @@ def test_set_parses_values_as_yaml():
     ("solids.plate.shape.box.max=[0.35,0.01]", ["solids.plate", "outside the domain"]),
     ("gravity=[0, 1, 2]", ["gravity", "2 numbers"]),
     ("output.field=colour", ["output.field", "one of"]),
+    ("shifting.wall_guard=3", ["shifting.wall_guard = 3", "kernel support"]),
 ])
 def test_bad_values_are_rejected_with_key_value_and_rule(override, words):
     msg = _err([override])

@@ -172,3 +172,9 @@ def cross_check(cfg: SceneConfig):
         _check_probe_inside_domain(cfg, name, p)
     if cfg.time.dt is not None and cfg.time.dt > cfg.time.end:
         raise SceneError(f"time.dt = {cfg.time.dt}: must not exceed time.end = {cfg.time.end}")
+    sh = cfg.shifting
+    reach = sh.wall_guard * cfg.dx + sh.max_shift * cfg.h
+    if sh.wall_guard > 0 and reach >= 2.0 * cfg.h:
+        raise SceneError(f"shifting.wall_guard = {sh.wall_guard:g}: the guard and the largest shift (wall_guard dx + "
+                         f"max_shift h = {reach:.4g} m) must stay inside the kernel support 2h = {2.0 * cfg.h:.4g} m, "
+                         "where the shift's neighbour list sees the boundary particles")

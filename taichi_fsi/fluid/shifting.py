@@ -37,7 +37,9 @@ P = 0 can then be near surface or interior here and get a shift along its normal
 Shifter leaves the dry ones out of every sum, exactly as the fluid does, so both agree on the free
 surface. Nothing then pushes a shift away from a dry wall, so ``shifting.wall_guard`` removes the
 part of a shift that would bring a particle closer than ``wall_guard * dx`` to any boundary
-particle (a third neighbour loop, only when on and only for particles within guard + cap of one).
+particle (a third neighbour loop, only when on and only for particles within guard + cap of one,
+which pass B finds among the boundary particles inside the support: the scene check keeps
+``wall_guard dx + max_shift h`` inside 2h).
 The still tank scene sets ``air`` with a guard of 1.1; ``air`` without the guard shifts water pressed
 into a dry corner into the wall row, and the default stays ``wall``, 0 (measurements and commands:
 docs/METHOD.md 7.5).
