@@ -174,6 +174,31 @@ def test_a_free_body_keeps_its_momentum_to_rounding(scene_path):
     assert np.allclose(p0, mass * np.array([0.3, -0.2]), rtol=1e-12)
 
 
+def test_the_sub_steps_in_one_launch_give_the_per_step_launches_bits(scene_path):
+    """A small body runs a fluid step's sub-steps in one serial launch (SolidSolver._steps_serial), a large
+    one launches each sub-step's two parallel passes (_step): the same passes in the same order, so the same
+    numbers bit for bit, on a plate moving, deforming and damped (artificial viscosity on)."""
+    sim = _free_plate(scene_path, **{"solids.plate.initial_velocity": {"uniform": {"value": [0.3, -0.2]}},
+                                     "solid_solver.artificial_viscosity": {"alpha": 1.0, "beta": 0.0}})
+    s = sim.solid
+    assert s.viscous
+    rng = np.random.default_rng(1)
+    u0, v0 = 1e-4 * rng.standard_normal((s.n, 2)), s.v.to_numpy().copy()
+    dt, g = s.stable_dt(), s.gravity
+    out = []
+    for run in ("serial", "per step"):
+        s.u.from_numpy(u0)
+        s.v.from_numpy(v0)
+        if run == "serial":
+            s._steps_serial(dt, *g, 50)
+        else:
+            for _ in range(50):
+                s._step(dt, *g)
+        out.append((s.u.to_numpy(), s.v.to_numpy()))
+    assert np.abs(out[0][1] - v0).max() > 1e-3  # the forces acted
+    assert np.array_equal(out[0][0], out[1][0]) and np.array_equal(out[0][1], out[1][1])
+
+
 @pytest.mark.parametrize("clamp", ["fixed", "mirror"])
 def test_coarse_plate_period_amplitude_and_energy_against_thin_plate_theory(scene_path, clamp):
     sim = Simulation.from_scene(scene_path("oscillating_plate"), render=False, overrides={
