@@ -86,7 +86,7 @@ class MobileSolid:
     def _pair_rhs(self, i, j, gw, r2, acc: ti.template()):
         # a recorded pair of the step (grad W, r^2)
         ps = self.ps
-        if ps.kind[j] == Kind.SOLID and self.surf.cls[j] != PClass.IDLE and r2 < (SUPPORT * ps.h) ** 2:
+        if ps.kind[j] == Kind.SOLID and self.surf.cls[j] != PClass.IDLE:
             acc.s -= ps.rho / ps.solid_rho(j) * ps.volume(j) * gw.dot(self.gs[j])
 
     @ti.func

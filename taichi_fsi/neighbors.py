@@ -23,11 +23,12 @@ each cell are contiguous in memory; after that a neighbour visit walks three con
 :meth:`CellGrid.for_each_neighbor` in one of its passes (the pressure solve records them while it
 builds the right-hand side), so that a loop repeated many times with the same positions (the PCG's
 operator, once per iteration) walks ~18 listed neighbours instead of the ~52 candidates of the 3x3
-cells. A weighted list also keeps each pair's weight as the recording pass computed it (the PPE's
-w_ab), so that the repeated loop reads it instead of evaluating the kernel again: the same numbers,
-bit for bit, for a fraction of the work. A row with more neighbours than the list holds falls back
-to the grid, in the same visiting order, where the weight is computed from the positions as the
-recording pass did, so results are the same bit for bit either way.
+cells. A weighted list also keeps what the recording pass computed for each pair (the PPE's w_ab; the
+kernel gradient and r^2 of the step's pairs, :mod:`taichi_fsi.fluid.particles`), so that the passes after
+it read that instead of evaluating the kernel again. A row with more neighbours than the list holds
+falls back to the grid, in the same visiting order, where the pair's values are computed from the
+positions as the recording pass did: the same to round-off (the compiler may order the last bits of an
+expression differently when a value is computed inside it).
 """
 
 import math
@@ -206,8 +207,9 @@ class _Permutation:
 class PairList:
     """Per-step list of each row's neighbours (indices into the grid's cell order).
 
-    A pass over the grid records row i's neighbours with :meth:`put` (k = the row's running count)
-    and ends the row with :meth:`close`; :meth:`for_each` then visits them in the recorded order. A
+    A pass over the grid records row i's neighbours with :meth:`put_weighted` or :meth:`put_pair` (k = the
+    row's running count) and ends the row with :meth:`close`; :meth:`for_each`, :meth:`for_each_weighted`
+    and :meth:`for_each_pair` then visit them in the recorded order. A
     row with more than ``per_row`` neighbours is closed with its full count and visited through the
     grid instead (:meth:`overflowed` counts those rows), so nothing is ever dropped."""
 
@@ -218,11 +220,6 @@ class PairList:
         self.index = ti.field(ti.i32, shape)
         self.weight = ti.field(float, shape) if weighted else None  # a scalar of each pair (put_weighted)
         self.grad = ti.Vector.field(2, float, shape) if gradient else None  # the kernel gradient (put_pair)
-
-    @ti.func
-    def put(self, i, k, j):
-        if k < self.per_row:
-            self.index[i, k] = j
 
     @ti.func
     def put_weighted(self, i, k, j, wt):

@@ -60,7 +60,6 @@ def splishsplash_scene(cfg, box_obj: str) -> dict:
             "cflMethod": 1, "cflFactor": 1, "cflMaxTimeStepSize": 0.005,
             "maxIterations": 100, "maxError": 0.1, "maxIterationsV": 100, "maxErrorV": 0.1,
             "boundaryHandlingMethod": 2,  # volume maps (Bender et al. 2019)
-            "stopAt": float(cfg.time.end),
         },
         "Materials": [{"id": "Fluid", "viscosityMethod": 1, "viscosity": 0.01,
                        "vorticityMethod": 1, "vorticity": 0.1, "viscosityOmega": 0.05, "inertiaInverse": 0.5}],

@@ -64,7 +64,7 @@ class TwoLevel:
 
     @ti.func
     def _pair_coarse_listed(self, i, j, wab, acc: ti.template()):
-        # _pair_coarse on a recorded pair, with its recorded weight
+        # row k of A_c: -w_ij into column cid(cell j) for the unknowns j at or left of the diagonal (a recorded pair)
         op = self.op
         if op.unknown(j):
             kj = self.cid[self.pcell[j]]
@@ -73,13 +73,9 @@ class TwoLevel:
 
     @ti.func
     def _pair_coarse(self, i, j, acc: ti.template()):
-        # row k of A_c: -w_ij into column cid(cell j) for the unknowns j at or left of the diagonal
+        # _pair_coarse_listed for a candidate of the grid (a row that overflowed its list)
         op = self.op
-        if op.unknown(j):
-            kj = self.cid[self.pcell[j]]
-            if kj <= acc.k:
-                r2 = (op.ps.xs[i] - op.ps.xs[j]).norm_sqr()
-                self.env[self.off[acc.k] + kj - self.first[acc.k]] -= op.wab(i, j, r2)
+        self._pair_coarse_listed(i, j, op.wab(i, j, (op.ps.xs[i] - op.ps.xs[j]).norm_sqr()), acc)
 
     @ti.kernel
     def setup(self):

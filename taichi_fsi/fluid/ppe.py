@@ -221,7 +221,8 @@ class PressurePoisson:
     # ---- the product ----------------------------------------------------------------------------
     @ti.func
     def _pair_listed(self, i, j, wab, acc: ti.template()):
-        # _pair_apply on a recorded pair, with the weight assemble computed
+        # acc.s += w_ab (dn_a - dn_b), dn = z + beta d (the CG direction update, fused); acc.v = (dn_a, beta);
+        # a recorded pair, with the weight assemble computed
         ps, cg = self.ps, self.cg
         dj = 0.0
         if not self.dirichlet(self.surf.cls[j]):
@@ -233,19 +234,10 @@ class PressurePoisson:
 
     @ti.func
     def _pair_apply(self, i, j, acc: ti.template()):
-        # acc.s += w_ab (dn_a - dn_b), dn = z + beta d (the CG direction update, fused); acc.v = (dn_a, beta)
-        ps, cg = self.ps, self.cg
-        rab = ps.xs[i] - ps.xs[j]
-        r2 = rab.norm_sqr()
-        cj = self.surf.cls[j]
-        if ps.near(i, j, r2) and cj != PClass.IDLE:
-            dj = 0.0
-            if not self.dirichlet(cj):
-                dj = cg.z[j] + acc.v[1] * cg.d[j]
-            acc.s += self.wab(i, j, r2) * (acc.v[0] - dj)
-            if ti.static(self.with_solid):
-                if ps.kind[i] == Kind.FLUID and ps.kind[j] == Kind.SOLID:
-                    acc.s -= self.solid_term.pair(j, rab)
+        # _pair_listed for a candidate of the grid (a row that overflowed its list): the weight from the positions
+        r2 = (self.ps.xs[i] - self.ps.xs[j]).norm_sqr()
+        if self.ps.near(i, j, r2) and self.surf.cls[j] != PClass.IDLE:
+            self._pair_listed(i, j, self.wab(i, j, r2), acc)
 
     @ti.func
     def pre_apply(self, beta, act):
