@@ -36,6 +36,8 @@ import math
 import numpy as np
 import taichi as ti
 
+from .dispatch import light
+
 
 class DomainError(RuntimeError):
     """A particle left the simulation domain."""
@@ -87,16 +89,20 @@ class CellGrid:
     @ti.kernel
     def _count(self, x: ti.template(), n: ti.i32):
         self.bad[None] = -1
-        for c in self.cell_count:
+        ti.loop_config(serialize=light(self.nx * self.ny))
+        for c in range(self.nx * self.ny + 1):
             self.cell_count[c] = 0
+        ti.loop_config(serialize=light(self.capacity))
         for i in range(n):
             self._bin(i, x[i])
 
     @ti.kernel
     def _count_parked(self, x: ti.template(), tag: ti.template(), parked: ti.i32, n: ti.i32):
         self.bad[None] = -1
-        for c in self.cell_count:
+        ti.loop_config(serialize=light(self.nx * self.ny))
+        for c in range(self.nx * self.ny + 1):
             self.cell_count[c] = 0
+        ti.loop_config(serialize=light(self.capacity))
         for i in range(n):
             if tag[i] == parked:
                 self.cell_of[i] = self.nx * self.ny
@@ -112,7 +118,8 @@ class CellGrid:
                 self.cell_start[0] = 0
             else:
                 self.cell_start[c] = self.cell_start[c - 1] + self.cell_count[c - 1]
-        for c in self.cell_count:
+        ti.loop_config(serialize=light(self.nx * self.ny))
+        for c in range(self.nx * self.ny + 1):
             self.cell_count[c] = 0
         ti.loop_config(serialize=True)
         for i in range(n):
@@ -278,7 +285,8 @@ class PairList:
     def clear(self):
         """Every row to be visited through the grid until a pass records it again (the particles were
         reordered, or the recorded positions are no longer the ones a pass sees)."""
-        for i in self.count:
+        ti.loop_config(serialize=light(self.count.shape[0]))
+        for i in range(self.count.shape[0]):
             self.count[i] = self.per_row + 1
 
     @ti.func
@@ -289,6 +297,7 @@ class PairList:
     @ti.kernel
     def _overflowed(self, n: ti.i32) -> ti.i32:
         m = 0
+        ti.loop_config(serialize=light(self.count.shape[0]))
         for i in range(n):
             if self.count[i] > self.per_row:
                 m += 1

@@ -24,6 +24,8 @@ storage or a pivot is not positive, the step falls back to Jacobi and says so (`
 """
 import taichi as ti
 
+from ..dispatch import light
+
 Row = ti.types.struct(k=ti.i32)
 
 
@@ -82,8 +84,10 @@ class TwoLevel:
         """Number the active cells, assemble A_c in envelope storage, factorise it (serial)."""
         op = self.op
         grid = op.ps.grid
+        ti.loop_config(serialize=light(self.ncell))
         for c in range(self.ncell):
             self.cid[c] = self._bin_cell(c)  # 1 / 0 for now
+        ti.loop_config(serialize=True)
         for _ in range(1):  # serial numbering in cell order
             k = 0
             for c in range(self.ncell):
@@ -94,6 +98,7 @@ class TwoLevel:
                 else:
                     self.cid[c] = -1
             self.info[0] = k
+        ti.loop_config(serialize=light(self.ncell))
         for k in range(self.info[0]):  # envelope: the smallest active neighbour cell's row
             c = self.row_cell[k]
             cx = c // self.ny
@@ -107,6 +112,7 @@ class TwoLevel:
                     if k2 >= 0:
                         fk = ti.min(fk, k2)
             self.first[k] = fk
+        ti.loop_config(serialize=True)
         for _ in range(1):
             s = 0
             for k in range(self.info[0]):
@@ -115,6 +121,7 @@ class TwoLevel:
             self.off[self.info[0]] = s
             self.info[2] = s
             self.info[1] = 1 if s <= self.cap else 0
+        ti.loop_config(serialize=light(self.ncell))
         for e in range(self.info[2]):
             if self.info[1] == 1:
                 self.env[e] = 0.0
@@ -126,6 +133,7 @@ class TwoLevel:
                         self.env[self.off[k] + k - self.first[k]] += op.diag[i]
                         acc = Row(k=k)
                         op.pairs.for_each_weighted(i, op.ps.xs[i], grid, self._pair_coarse_listed, self._pair_coarse, acc)
+        ti.loop_config(serialize=True)
         for _ in range(1):  # envelope Cholesky, in place: A_c = L L^T
             if self.info[1] == 1:
                 for k in range(self.info[0]):
@@ -161,6 +169,7 @@ class TwoLevel:
         act = 0: an inactive CG iteration, nothing done."""
         op = self.op
         grid = op.ps.grid
+        ti.loop_config(serialize=True)
         for _ in range(1):  # one thread: the restriction's ~10^4 additions cost less than a parallel launch
             if self.info[1] == 1 and act == 1:
                 nc = self.info[0]

@@ -3,10 +3,10 @@
 The solver takes an *operator* and a *preconditioner*:
 
 * operator: ``n``; fields ``b`` (right-hand side) and ``p`` (the solution, warm start on entry);
-  ``unknown(i)`` (ti.func: rows in the solve); ``pre_apply(beta, act)`` (ti.func, top-level loops the
-  product needs first); ``row_product(i, dn_i, beta)`` (ti.func: (A dn)_i for the direction
-  dn = z + beta d, which the operator reads from the solver's ``z`` and ``d``: the CG's direction
-  update is fused into the product); ``attach(cg)``. The fluid's is
+  ``unknown(i)`` (ti.func: rows in the solve); ``pre_apply(act)`` (ti.func, top-level loops the
+  product needs first); ``row_product(i, dn_i)`` (ti.func: (A dn)_i for the direction dn = z + beta d,
+  which the operator reads from the solver's ``dn``, written for every unknown before the product and
+  zero off them); ``attach(cg)``. The fluid's is
   :class:`~taichi_fsi.fluid.ppe.PressurePoisson`.
 * preconditioner: ``prepare()`` (per solve, host; True if it is fully on), ``global_pass`` (True if
   ``correct(r, act)`` needs every residual first), ``correct(r, act)`` (ti.func, top-level loops),
@@ -23,6 +23,8 @@ differ in the last bits and, in a chaotic flow (the elastic gate), by millimetre
 import math
 
 import taichi as ti
+
+from ..dispatch import light
 
 RED_CHUNK = 64
 
@@ -62,7 +64,7 @@ class PCG:
         self.z = ti.field(float, m)
         self.q = ti.field(float, m)
         self.d = ti.field(float, m)  # CG direction
-        self.dn = ti.field(float, m)  # next direction (written by the product, copied to d by the update)
+        self.dn = ti.field(float, m)  # next direction z + beta d (0 off the unknowns; copied to d by the update)
         self.red = ti.field(float, 7)
         self.n_chunks = (m + RED_CHUNK - 1) // RED_CHUNK
         self.term = ti.Vector.field(2, float, m)  # per-row terms of the dot products (summed in order)
@@ -85,6 +87,7 @@ class PCG:
     @ti.kernel
     def _reduce_into(self, k0: ti.i32, k1: ti.i32):
         """red[k0], red[k1] = the ordered sums of term[:, 0], term[:, 1] (k < 0: not stored)."""
+        ti.loop_config(serialize=True)
         for _ in range(1):
             t = self._ordered_sum()
             if k0 >= 0:
@@ -95,43 +98,48 @@ class PCG:
     # ---- the steps of a solve -------------------------------------------------------------------
     @ti.kernel
     def _b_terms(self):
+        ti.loop_config(serialize=light(self.n))
         for i in range(self.n):
             self.term[i] = ti.Vector([self.op.b[i] ** 2, 0.0])  # b = 0 off the unknowns
 
     @ti.func
-    def _apply_row(self, i, beta):
-        """dn_i = z_i + beta d_i, q_i = (A dn)_i; returns dn_i q_i."""
-        di = self.z[i] + beta * self.d[i]
-        self.dn[i] = di
-        qi = self.op.row_product(i, di, beta)
+    def _apply_row(self, i):
+        """q_i = (A dn)_i; returns dn_i q_i."""
+        di = self.dn[i]
+        qi = self.op.row_product(i, di)
         self.q[i] = qi
         return di * qi
 
     @ti.kernel
     def _apply_rows(self, beta: float):
         """q = A (z + beta d) on the unknowns; term[:, 0] = dn . q."""
-        self.op.pre_apply(beta, 1)
+        ti.loop_config(serialize=light(self.n))
+        for i in range(self.n):
+            self.dn[i] = self.z[i] + beta * self.d[i] if self.op.unknown(i) else 0.0
+        self.op.pre_apply(1)
         for i in range(self.n):
             if self.op.unknown(i):
-                self.term[i] = ti.Vector([self._apply_row(i, beta), 0.0])
+                self.term[i] = ti.Vector([self._apply_row(i), 0.0])
             else:
-                self.dn[i] = 0.0
                 self.q[i] = 0.0
                 self.term[i] = ti.Vector([0.0, 0.0])
 
     @ti.kernel
     def _copy_p_to_z(self):
+        ti.loop_config(serialize=light(self.n))
         for i in range(self.n):
             self.z[i] = self.op.p[i]
 
     @ti.kernel
     def _residual0_rows(self):
         """r = b - q (q = A p0), z = M^-1 r; term = (r.r, r.z)."""
+        ti.loop_config(serialize=light(self.n))
         for i in range(self.n):
             if self.op.unknown(i):
                 self.r[i] = self.op.b[i] - self.q[i]
         if ti.static(self.M.global_pass):
             self.M.correct(self.r, 1)
+        ti.loop_config(serialize=light(self.n))
         for i in range(self.n):
             if self.op.unknown(i):
                 ri = self.r[i]
@@ -154,10 +162,15 @@ class PCG:
         beta = 0.0
         if first == 0 and self.red[4] != 0.0:
             beta = self.red[1] / self.red[4]
-        op.pre_apply(beta, act)
-        for i in range(self.n):  # q = A (z + beta d)
+        ti.loop_config(serialize=light(self.n))
+        for i in range(self.n):  # the direction dn = z + beta d (it stays 0 off the unknowns)
             if act == 1 and op.unknown(i):
-                self.term[i][0] = self._apply_row(i, beta)
+                self.dn[i] = self.z[i] + beta * self.d[i]
+        op.pre_apply(act)
+        for i in range(self.n):  # q = A dn
+            if act == 1 and op.unknown(i):
+                self.term[i][0] = self._apply_row(i)
+        ti.loop_config(serialize=True)
         for _ in range(1):
             self.red[0] = self._ordered_sum()[0]  # d.q (inactive: unused)
             alpha = 0.0
@@ -167,6 +180,7 @@ class PCG:
                 self.red[4] = self.red[1]
                 self.red[5] += 1.0
             self.red[6] = alpha
+        ti.loop_config(serialize=light(self.n))
         for i in range(self.n):  # p += alpha d, r -= alpha q, z = M^-1 r
             alpha = self.red[6]
             if act == 1 and op.unknown(i):
@@ -182,6 +196,7 @@ class PCG:
                 self.term[i][0] = ri * ri
         if ti.static(M.global_pass):  # the preconditioner needs every r first
             M.correct(self.r, act)
+            ti.loop_config(serialize=light(self.n))
             for i in range(self.n):
                 if act == 1 and op.unknown(i):
                     ri = self.r[i]
@@ -189,6 +204,7 @@ class PCG:
                     self.z[i] = zi
                     self.term[i][1] = ri * zi
         rr = -1.0
+        ti.loop_config(serialize=True)
         for _ in range(1):  # (inactive: the terms are unchanged, so are r.z and r.r)
             t = self._ordered_sum()
             self.red[1] = t[1]

@@ -44,6 +44,8 @@ from the fluid (Adami et al. 2012), hydrostatic to the wall particle, clamped at
 import numpy as np
 import taichi as ti
 
+from ..dispatch import light
+
 from .particles import Kind, PClass, lattice_distances
 from ..neighbors import PairList
 from ..sph_kernel import SUPPORT, dw_dr_np, r_dw_dr, w, w_np
@@ -180,6 +182,7 @@ class PressurePoisson:
         rho |g| dx / 2 under still water, also at a contact line (n tilted up to 60 deg towards the dry wall), 0
         where the pressure does not rise into the water (spray, a jet's underside), continuous in between."""
         ps, surf = self.ps, self.surf
+        ti.loop_config(serialize=light(ps.n))
         for i in range(ps.n):
             c = surf.cls[i]
             v = 0.0
@@ -221,13 +224,10 @@ class PressurePoisson:
     # ---- the product ----------------------------------------------------------------------------
     @ti.func
     def _pair_listed(self, i, j, wab, acc: ti.template()):
-        # acc.s += w_ab (dn_a - dn_b), dn = z + beta d (the CG direction update, fused); acc.v = (dn_a, beta);
+        # acc.s += w_ab (dn_a - dn_b), dn the CG's direction (0 off the unknowns); acc.v[0] = dn_a;
         # a recorded pair, with the weight assemble computed
-        ps, cg = self.ps, self.cg
-        dj = 0.0
-        if not self.dirichlet(self.surf.cls[j]):
-            dj = cg.z[j] + acc.v[1] * cg.d[j]
-        acc.s += wab * (acc.v[0] - dj)
+        ps = self.ps
+        acc.s += wab * (acc.v[0] - self.cg.dn[j])
         if ti.static(self.with_solid):
             if ps.kind[i] == Kind.FLUID and ps.kind[j] == Kind.SOLID:
                 acc.s -= self.solid_term.pair(j, ps.xs[i] - ps.xs[j])
@@ -240,15 +240,15 @@ class PressurePoisson:
             self._pair_listed(i, j, self.wab(i, j, r2), acc)
 
     @ti.func
-    def pre_apply(self, beta, act):
+    def pre_apply(self, act):
         """Top-level loops the product needs first (the mobile solid's sums; act = 0: skipped)."""
         if ti.static(self.with_solid):
-            self.solid_term.prepare(beta, act)
+            self.solid_term.prepare(act)
 
     @ti.func
-    def row_product(self, i, di, beta):
-        """(A dn)_i with dn = z + beta d of the attached CG (di = dn_i)."""
-        acc = Sum(s=0.0, v=ti.Vector([di, beta]))
+    def row_product(self, i, di):
+        """(A dn)_i for the attached CG's direction dn (di = dn_i)."""
+        acc = Sum(s=0.0, v=ti.Vector([di, 0.0]))
         self.pairs.for_each_weighted(i, self.ps.xs[i], self.ps.grid, self._pair_listed, self._pair_apply, acc)
         acc.s += self.dshift[i] * di
         return acc.s
@@ -259,6 +259,7 @@ class PressurePoisson:
         """Blend (``scale``, eq. [21], on the solved pressure: keeps A SPD), P_surf on the SURFACE particles,
         P = 0 on the other non-unknowns, optional clipping of negative pressure."""
         surf = self.surf
+        ti.loop_config(serialize=light(self.ps.n))
         for i in range(self.ps.n):
             c = surf.cls[i]
             if c == PClass.BLEND and not ti.static(self.row_blend):
@@ -276,6 +277,7 @@ class PressurePoisson:
         """P = 0 off the unknowns (what ``finish`` leaves after every solve), for the start: a hydrostatic
         start holds rho g (H - y) on the particles that the classes make Dirichlet (a dam break's free side),
         and the first solve would read it as their boundary value, i.e. solve the column as if still held."""
+        ti.loop_config(serialize=light(self.ps.n))
         for i in range(self.ps.n):
             if not self.unknown(i):
                 self.p[i] = 0.0

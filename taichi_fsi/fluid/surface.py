@@ -31,6 +31,7 @@ import numpy as np
 import taichi as ti
 
 from .particles import Kind, PClass, lattice_distances
+from ..dispatch import light
 from ..sph_kernel import SUPPORT, grad_w, w, w_np
 
 Geo = ti.types.struct(div_r=float, M=ti.types.matrix(2, 2, float), G=ti.types.matrix(2, 2, float),
@@ -61,6 +62,7 @@ class Surface:
         self.cls = ti.field(ti.i32, n)
         self.normal = ti.Vector.field(2, float, n)  # outward free-surface normal, eqs. [27, 28]
         self.sigma = ti.field(float, n)  # kernel sum sum_b V W_ab (fluid + wet boundary)
+        self.cell_fluid = ti.field(ti.i32, ps.grid.nx * ps.grid.ny)  # 1: a fluid particle in the cell (geometry)
 
     @ti.func
     def alpha(self, div_r):
@@ -91,16 +93,41 @@ class Surface:
             if ti.static(not visc.turbulent):
                 acc.lap_u += visc.morris(Vj, visc.nu_k[None], rab, gw, r2, ps.v[i] - vj)
 
+    @ti.func
+    def _fluid_around(self, xi):
+        """A fluid particle in one of the 3x3 cells around xi (cell_fluid): else none within the support."""
+        g = self.ps.grid
+        c = g.cell_coord(xi)
+        found = 0
+        for ox, oy in ti.static(ti.ndrange((-1, 2), (-1, 2))):
+            cx, cy = c[0] + ox, c[1] + oy
+            if 0 <= cx < g.nx and 0 <= cy < g.ny:
+                found |= self.cell_fluid[cx * g.ny + cy]
+        return found
+
     @ti.kernel
     def geometry(self, dt: float):
-        """div r, L, sigma, the normal and the fluid classes at r*; laminar: u* too (turbulent: nu_t)."""
+        """div r, L, sigma, the normal and the fluid classes at r*; laminar: u* too (turbulent: nu_t).
+
+        A boundary particle without a fluid particle in its 3x3 cells (a wall's far rows, most of a dry
+        tank) is not walked: it has no fluid neighbour, so it is IDLE (classify_boundary), its list is
+        empty, and no pass reads its div r, L, sigma or normal."""
         ps, visc = self.ps, self.visc
+        g = ps.grid
         visc.nu_t_top[None] = 0.0
+        ti.loop_config(serialize=light(g.nx * g.ny))
+        for c in range(g.nx * g.ny):
+            f = 0
+            for k in range(g.cell_start[c], g.cell_start[c + 1]):
+                if ps.kind[k] == Kind.FLUID:
+                    f = 1
+            self.cell_fluid[c] = f
         for i in range(ps.n):
             acc = Geo(div_r=0.0, M=ti.Matrix.zero(float, 2, 2), G=ti.Matrix.zero(float, 2, 2),
                       lap_u=ti.Vector.zero(float, 2), sigma=ps.volume(i) * w(0.0, ps.h),
                       gs=ti.Vector.zero(float, 2), cnt=0)
-            ps.grid.for_each_neighbor(i, ps.xs[i], self._pair_geo, acc)
+            if ps.kind[i] == Kind.FLUID or self._fluid_around(ps.xs[i]) != 0:
+                ps.grid.for_each_neighbor(i, ps.xs[i], self._pair_geo, acc)
             ps.pairs.close(i, acc.cnt)
             self.div_r[i] = acc.div_r
             self.sigma[i] = acc.sigma

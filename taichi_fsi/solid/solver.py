@@ -28,6 +28,8 @@ The fluid solver and its coupling read the fields ``n``, ``X0``, ``u``, ``v``, `
 import numpy as np
 import taichi as ti
 
+from ..dispatch import light
+
 from .. import sph_kernel as K
 from ..config import SceneConfig
 from ..neighbors import CellGrid
@@ -305,6 +307,7 @@ class SolidSolver:
         self.diag_ee[None] = 0.0
         self.diag_umax[None] = 0.0
         self.diag_bad[None] = -1
+        ti.loop_config(serialize=light(self.n))
         for a in range(self.n):
             b = self.block[a]
             F = self._deformation_gradient(a)
@@ -389,6 +392,7 @@ class SolidSolver:
 
     @ti.kernel
     def _material_points(self, fi: ti.template(), fd: ti.template(), fo: ti.template(), k: int):
+        ti.loop_config(serialize=light(fi.shape[0]))
         for q in range(k):
             a = fi[q]
             F = self._deformation_gradient(a)
@@ -402,6 +406,7 @@ class SolidSolver:
 
     @ti.kernel
     def _cauchy(self):
+        ti.loop_config(serialize=light(self.n))
         for a in range(self.n):
             b = self.block[a]
             sig = ti.Matrix.zero(float, 2, 2)
