@@ -3,14 +3,15 @@
 Every parallel loop of a kernel is a dispatch to Taichi's thread pool, which costs about 30 us on the
 2-core machine of the benchmarks (`taichi-fsi bench --profile`: the PCG's loop that only forms the new
 direction over the dam break's 7,912 particles measures 33 us a call, nearly all of it the dispatch;
-the same loop on the calling thread takes a few). A *light* loop, a few loads and stores per
-particle, therefore runs on one thread while its length is at most ``LIGHT_SERIAL``, where even many
-cores would not win back the dispatch: ``ti.loop_config(serialize=light(n))`` before it. A loop of
+the same loop on the calling thread takes a few; zeroing the gate's 22,600 grid cells takes 73-87 us
+in parallel). A *light* loop, a few loads and stores per particle or cell, therefore runs on one
+thread while its length is at most ``LIGHT_SERIAL``, where even many cores would not win back much
+more than the dispatch: ``ti.loop_config(serialize=light(n))`` before it. A loop of
 one iteration (an ordered sum, a triangular solve) is always serial. The neighbour loops stay
 parallel. A serial loop computes what the parallel one does, in the same arithmetic, so results do
 not change.
 """
-LIGHT_SERIAL = 20000
+LIGHT_SERIAL = 50000
 
 
 def light(n: int) -> bool:

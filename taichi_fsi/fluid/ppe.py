@@ -224,12 +224,12 @@ class PressurePoisson:
     # ---- the product ----------------------------------------------------------------------------
     @ti.func
     def _pair_listed(self, i, j, wab, acc: ti.template()):
-        # acc.s += w_ab (dn_a - dn_b), dn the CG's direction (0 off the unknowns); acc.v[0] = dn_a;
-        # a recorded pair, with the weight assemble computed
+        # acc.s += w_ab (dn_a - dn_b), dn the CG's direction (0 off the unknowns); acc.v = (dn_a, 1 if row
+        # i is a fluid row that sees the mobile solid); a recorded pair, with the weight assemble computed
         ps = self.ps
         acc.s += wab * (acc.v[0] - self.cg.dn[j])
         if ti.static(self.with_solid):
-            if ps.kind[i] == Kind.FLUID and ps.kind[j] == Kind.SOLID:
+            if acc.v[1] != 0.0 and ps.kind[j] == Kind.SOLID:
                 acc.s -= self.solid_term.pair(j, ps.xs[i] - ps.xs[j])
 
     @ti.func
@@ -248,7 +248,11 @@ class PressurePoisson:
     @ti.func
     def row_product(self, i, di):
         """(A dn)_i for the attached CG's direction dn (di = dn_i)."""
-        acc = Sum(s=0.0, v=ti.Vector([di, 0.0]))
+        fluid_row = 0.0
+        if ti.static(self.with_solid):
+            if self.ps.kind[i] == Kind.FLUID:
+                fluid_row = 1.0
+        acc = Sum(s=0.0, v=ti.Vector([di, fluid_row]))
         self.pairs.for_each_weighted(i, self.ps.xs[i], self.ps.grid, self._pair_listed, self._pair_apply, acc)
         acc.s += self.dshift[i] * di
         return acc.s

@@ -69,7 +69,8 @@ class SolidSolver:
         self.t = 0.0
         self.steps = 0
         self.energy_history = []  # (t, kinetic, elastic) at the end of every advance()
-        self.peak = None  # snapshot at the first maximum of max |U| (benchmark figures)
+        self._peak = None  # (t, max |U|) of the first maximum of max |U| so far (``peak``)
+        self._peak_parts = None  # its host copy, made when ``peak`` is read
         self._peak_open = True
         self._diagnose()
         self._record()
@@ -136,6 +137,9 @@ class SolidSolver:
         self.xs = ti.Vector.field(2, float, n)
         self.vs = ti.Vector.field(2, float, n)
         self.sigma = ti.Matrix.field(2, 2, float, n)
+        self.u_peak = ti.Vector.field(2, float, n)  # u, v and sigma at the first maximum of max |U| (peak)
+        self.v_peak = ti.Vector.field(2, float, n)
+        self.sigma_peak = ti.Matrix.field(2, 2, float, n)
         # coupling: acceleration from the fluid, held over a fluid step
         self.f_fluid = ti.Vector.field(2, float, n)
         # diagnostics (0-D)
@@ -326,10 +330,29 @@ class SolidSolver:
         ke, ee, umax = float(self.diag_ke[None]), float(self.diag_ee[None]), float(self.diag_umax[None])
         self.energy_history.append((self.t, ke, ee))
         if self._peak_open and np.isfinite(umax):  # the first maximum of max |U| (then frozen)
-            if self.peak is None or umax > self.peak["umax"]:
-                self.peak = {"t": self.t, "umax": umax, "parts": self.snapshot()}
-            elif umax < 0.5 * self.peak["umax"]:
+            if self._peak is None or umax > self._peak[1]:
+                self._keep_peak()  # on the device: no host copy while the maximum rises
+                self._peak, self._peak_parts = (self.t, umax), None
+            elif umax < 0.5 * self._peak[1]:
                 self._peak_open = False
+
+    @property
+    def peak(self):
+        """{"t", "umax", "parts"}: the snapshot (``snapshot``'s dict) at the first maximum of max |U| (benchmark
+        figures; the maximum is frozen once max |U| falls under half of it), None before the first record."""
+        if self._peak is None:
+            return None
+        if self._peak_parts is None:
+            self._peak_parts = self._parts(self.u_peak.to_numpy(), self.v_peak.to_numpy(), self.sigma_peak.to_numpy())
+        return {"t": self._peak[0], "umax": self._peak[1], "parts": self._peak_parts}
+
+    @ti.kernel
+    def _keep_peak(self):
+        ti.loop_config(serialize=light(self.n))
+        for a in range(self.n):
+            self.u_peak[a] = self.u[a]
+            self.v_peak[a] = self.v[a]
+            self.sigma_peak[a] = self._cauchy_of(a)
 
     def health(self):
         bad = int(self.diag_bad[None])
@@ -404,22 +427,30 @@ class SolidSolver:
         mf = self._mass_np[:, None] * self.f_fluid.to_numpy()
         return np.array([mf[self._block_np == self.names.index(name)].sum(axis=0) for name in block_names]).reshape(-1, 2)
 
+    @ti.func
+    def _cauchy_of(self, a):
+        """Cauchy stress of particle a now (zero on the clamp's rigid particles)."""
+        b = self.block[a]
+        sig = ti.Matrix.zero(float, 2, 2)
+        if self.elastic[a]:
+            sig = material_cauchy(self.model[b], self._deformation_gradient(a), self.lam[b], self.mu[b])
+        return sig
+
     @ti.kernel
     def _cauchy(self):
         ti.loop_config(serialize=light(self.n))
         for a in range(self.n):
-            b = self.block[a]
-            sig = ti.Matrix.zero(float, 2, 2)
-            if self.elastic[a]:
-                sig = material_cauchy(self.model[b], self._deformation_gradient(a), self.lam[b], self.mu[b])
-            self.sigma[a] = sig
+            self.sigma[a] = self._cauchy_of(a)
 
     def snapshot(self) -> dict:
         self._cauchy()
-        u = self.u.to_numpy()
-        return {"x": self._X0_np + u, "X0": self._X0_np.copy(), "u": u, "v": self.v.to_numpy(),
-                "sigma": self.sigma.to_numpy(), "block": self._block_np.copy(),
-                "clamped": self._clamped_np.copy()}
+        return self._parts(self.u.to_numpy(), self.v.to_numpy(), self.sigma.to_numpy())
+
+    def _parts(self, u, v, sigma) -> dict:
+        """The snapshot dict of host copies of u, v and sigma (first n entries are the particles)."""
+        u, v, sigma = u[:self.n], v[:self.n], sigma[:self.n]
+        return {"x": self._X0_np + u, "X0": self._X0_np.copy(), "u": u, "v": v, "sigma": sigma,
+                "block": self._block_np.copy(), "clamped": self._clamped_np.copy()}
 
     def momentum(self) -> np.ndarray:
         """Total linear momentum sum m v (tests, diagnostics)."""
