@@ -224,12 +224,15 @@ class PressurePoisson:
     # ---- the product ----------------------------------------------------------------------------
     @ti.func
     def _pair_listed(self, i, j, wab, acc: ti.template()):
-        # acc.s += w_ab (dn_a - dn_b), dn the CG's direction (0 off the unknowns); acc.v = (dn_a, 1 if row
-        # i is a fluid row that sees the mobile solid); a recorded pair, with the weight assemble computed
-        ps = self.ps
-        acc.s += wab * (acc.v[0] - self.cg.dn[j])
+        # acc.s += w_ab (dn_a - dn_b), dn = z + beta d (the CG direction update, fused); acc.v = (dn_a, beta);
+        # a recorded pair, with the weight assemble computed
+        ps, cg = self.ps, self.cg
+        dj = 0.0
+        if not self.dirichlet(self.surf.cls[j]):
+            dj = cg.z[j] + acc.v[1] * cg.d[j]
+        acc.s += wab * (acc.v[0] - dj)
         if ti.static(self.with_solid):
-            if acc.v[1] != 0.0 and ps.kind[j] == Kind.SOLID:
+            if ps.kind[i] == Kind.FLUID and ps.kind[j] == Kind.SOLID:
                 acc.s -= self.solid_term.pair(j, ps.xs[i] - ps.xs[j])
 
     @ti.func
@@ -240,19 +243,15 @@ class PressurePoisson:
             self._pair_listed(i, j, self.wab(i, j, r2), acc)
 
     @ti.func
-    def pre_apply(self, act):
+    def pre_apply(self, beta, act):
         """Top-level loops the product needs first (the mobile solid's sums; act = 0: skipped)."""
         if ti.static(self.with_solid):
-            self.solid_term.prepare(act)
+            self.solid_term.prepare(beta, act)
 
     @ti.func
-    def row_product(self, i, di):
-        """(A dn)_i for the attached CG's direction dn (di = dn_i)."""
-        fluid_row = 0.0
-        if ti.static(self.with_solid):
-            if self.ps.kind[i] == Kind.FLUID:
-                fluid_row = 1.0
-        acc = Sum(s=0.0, v=ti.Vector([di, fluid_row]))
+    def row_product(self, i, di, beta):
+        """(A dn)_i with dn = z + beta d of the attached CG (di = dn_i)."""
+        acc = Sum(s=0.0, v=ti.Vector([di, beta]))
         self.pairs.for_each_weighted(i, self.ps.xs[i], self.ps.grid, self._pair_listed, self._pair_apply, acc)
         acc.s += self.dshift[i] * di
         return acc.s
