@@ -33,8 +33,6 @@ pressures (the momentum-exchange check).
 """
 import taichi as ti
 
-from .dispatch import light
-
 from .fluid import Kind, PClass
 from .sph_kernel import SUPPORT, grad_w
 
@@ -102,7 +100,7 @@ class MobileSolid:
         """b += B p_old (p_old: last step's pressure, the warm start), so that the solve sees the motion
         of the pressure's change. Top-level loops, after every row's b; the CG's z is scratch here."""
         ps, ppe = self.ps, self.ppe
-        ti.loop_config(serialize=light(ps.n))
+        ti.loop_config(serialize=ps.light_serial)
         for i in range(ps.n):
             ppe.cg.z[i] = ps.p[i] if ppe.unknown(i) else 0.0
         self.prepare(0.0, 1)
@@ -128,7 +126,7 @@ class Coupling:
     @ti.kernel
     def sync_in(self):
         ps, s = self.ps, self.s
-        ti.loop_config(serialize=light(ps.n))
+        ti.loop_config(serialize=ps.light_serial)
         for i in range(ps.n):
             if ps.kind[i] == Kind.SOLID:
                 k = ps.oid[i] - self.offset

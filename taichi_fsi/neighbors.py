@@ -58,6 +58,8 @@ class CellGrid:
         self.nx = max(1, int(math.ceil((hi[0] - lo[0]) / cell_size)))
         self.ny = max(1, int(math.ceil((hi[1] - lo[1]) / cell_size)))
         self.capacity = max(1, int(capacity))
+        self.light_serial = light(self.capacity)  # taichi_fsi/dispatch.py
+        self.light_serial_cells = light(self.nx * self.ny)
         ncell = self.nx * self.ny
         self.cell_count = ti.field(ti.i32, ncell + 1)  # the last one: the parking cell
         self.cell_start = ti.field(ti.i32, ncell + 2)
@@ -89,20 +91,20 @@ class CellGrid:
     @ti.kernel
     def _count(self, x: ti.template(), n: ti.i32):
         self.bad[None] = -1
-        ti.loop_config(serialize=light(self.nx * self.ny))
+        ti.loop_config(serialize=self.light_serial_cells)
         for c in range(self.nx * self.ny + 1):
             self.cell_count[c] = 0
-        ti.loop_config(serialize=light(self.capacity))
+        ti.loop_config(serialize=self.light_serial)
         for i in range(n):
             self._bin(i, x[i])
 
     @ti.kernel
     def _count_parked(self, x: ti.template(), tag: ti.template(), parked: ti.i32, n: ti.i32):
         self.bad[None] = -1
-        ti.loop_config(serialize=light(self.nx * self.ny))
+        ti.loop_config(serialize=self.light_serial_cells)
         for c in range(self.nx * self.ny + 1):
             self.cell_count[c] = 0
-        ti.loop_config(serialize=light(self.capacity))
+        ti.loop_config(serialize=self.light_serial)
         for i in range(n):
             if tag[i] == parked:
                 self.cell_of[i] = self.nx * self.ny
@@ -118,7 +120,7 @@ class CellGrid:
                 self.cell_start[0] = 0
             else:
                 self.cell_start[c] = self.cell_start[c - 1] + self.cell_count[c - 1]
-        ti.loop_config(serialize=light(self.nx * self.ny))
+        ti.loop_config(serialize=self.light_serial_cells)
         for c in range(self.nx * self.ny + 1):
             self.cell_count[c] = 0
         ti.loop_config(serialize=True)
@@ -222,6 +224,7 @@ class PairList:
 
     def __init__(self, capacity: int, per_row: int, weighted: bool = False, gradient: bool = False):
         self.per_row = max(1, int(per_row))
+        self.light_serial = light(capacity)  # taichi_fsi/dispatch.py
         shape = (max(1, int(capacity)), self.per_row)  # row-major: a row is contiguous
         self.count = ti.field(ti.i32, shape[0])
         self.index = ti.field(ti.i32, shape)
@@ -285,7 +288,7 @@ class PairList:
     def clear(self):
         """Every row to be visited through the grid until a pass records it again (the particles were
         reordered, or the recorded positions are no longer the ones a pass sees)."""
-        ti.loop_config(serialize=light(self.count.shape[0]))
+        ti.loop_config(serialize=self.light_serial)
         for i in range(self.count.shape[0]):
             self.count[i] = self.per_row + 1
 
@@ -297,7 +300,7 @@ class PairList:
     @ti.kernel
     def _overflowed(self, n: ti.i32) -> ti.i32:
         m = 0
-        ti.loop_config(serialize=light(self.count.shape[0]))
+        ti.loop_config(serialize=self.light_serial)
         for i in range(n):
             if self.count[i] > self.per_row:
                 m += 1

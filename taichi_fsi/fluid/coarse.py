@@ -40,6 +40,7 @@ class TwoLevel:
         g = op.ps.grid
         self.nx, self.ny = g.nx, g.ny
         self.ncell = g.nx * g.ny
+        self.light_serial_cells = light(self.ncell)  # taichi_fsi/dispatch.py
         n = op.ps.x.shape[0]
         self.cid = ti.field(ti.i32, self.ncell)  # compact coarse row of an active cell, else -1
         self.row_cell = ti.field(ti.i32, self.ncell)  # cell of coarse row k
@@ -84,7 +85,7 @@ class TwoLevel:
         """Number the active cells, assemble A_c in envelope storage, factorise it (serial)."""
         op = self.op
         grid = op.ps.grid
-        ti.loop_config(serialize=light(self.ncell))
+        ti.loop_config(serialize=self.light_serial_cells)
         for c in range(self.ncell):
             self.cid[c] = self._bin_cell(c)  # 1 / 0 for now
         ti.loop_config(serialize=True)
@@ -98,7 +99,7 @@ class TwoLevel:
                 else:
                     self.cid[c] = -1
             self.info[0] = k
-        ti.loop_config(serialize=light(self.ncell))
+        ti.loop_config(serialize=self.light_serial_cells)
         for k in range(self.info[0]):  # envelope: the smallest active neighbour cell's row
             c = self.row_cell[k]
             cx = c // self.ny
@@ -121,7 +122,7 @@ class TwoLevel:
             self.off[self.info[0]] = s
             self.info[2] = s
             self.info[1] = 1 if s <= self.cap else 0
-        ti.loop_config(serialize=light(self.ncell))
+        ti.loop_config(serialize=self.light_serial_cells)
         for e in range(self.info[2]):
             if self.info[1] == 1:
                 self.env[e] = 0.0

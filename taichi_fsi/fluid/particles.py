@@ -38,7 +38,6 @@ import numpy as np
 import taichi as ti
 
 from ..dispatch import light
-
 from ..neighbors import CellGrid, DomainError, PairList
 from ..sph_kernel import SUPPORT, grad_w
 
@@ -90,6 +89,7 @@ class ParticleSet:
         self.n = self.n_fluid + self.n_wall + self.n_solid
         self.block_names = list(fluid_layout.names)
         n = max(self.n, 1)
+        self.light_serial = light(n)  # light loops over the particles on one thread (taichi_fsi/dispatch.py)
         self.x = ti.Vector.field(2, float, n)  # r^n
         self.xs = ti.Vector.field(2, float, n)  # r*, where the step's operators are evaluated
         self.v = ti.Vector.field(2, float, n)
@@ -209,7 +209,7 @@ class ParticleSet:
     @ti.kernel
     def predict(self, dt: float):
         """r* = r^n + dt u^n for the fluid, eq. [15]; boundaries stay."""
-        ti.loop_config(serialize=light(self.n))
+        ti.loop_config(serialize=self.light_serial)
         for i in range(self.n):
             if self.kind[i] == Kind.FLUID:
                 self.xs[i] = self.x[i] + dt * self.v[i]
@@ -232,12 +232,12 @@ class ParticleSet:
         particle a DomainError would name)."""
         self.out[None] = -1
         m = 0
-        ti.loop_config(serialize=light(self.n))
+        ti.loop_config(serialize=self.light_serial)
         for i in range(self.n):
             if self.kind[i] == Kind.FLUID and self._outside(self.xs[i]):
                 ti.atomic_max(self.out[None], i)
                 m += 1
-        ti.loop_config(serialize=light(self.n))
+        ti.loop_config(serialize=self.light_serial)
         for i in range(self.n):
             if self.kind[i] == Kind.FLUID and self._outside(self.xs[i]):
                 if i == self.out[None]:
@@ -262,7 +262,7 @@ class ParticleSet:
     def _park_walls(self):
         """Park the wall particles whose position is outside the domain (a moving wall carried out of
         it): Kind.GONE at park_at, v = vb = p = 0; never counted as outflow."""
-        ti.loop_config(serialize=light(self.n))
+        ti.loop_config(serialize=self.light_serial)
         for i in range(self.n):
             if self.kind[i] == Kind.WALL and self._outside(self.xs[i]):
                 self._park_one(i)

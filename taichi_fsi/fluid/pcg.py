@@ -59,6 +59,7 @@ class PCG:
         self.op, self.M = op, precond
         self.tol, self.max_iter = float(tol), int(max_iter)
         self.n = op.n
+        self.light_serial = light(self.n)  # taichi_fsi/dispatch.py
         m = op.b.shape[0]
         self.r = ti.field(float, m)
         self.z = ti.field(float, m)
@@ -98,7 +99,7 @@ class PCG:
     # ---- the steps of a solve -------------------------------------------------------------------
     @ti.kernel
     def _b_terms(self):
-        ti.loop_config(serialize=light(self.n))
+        ti.loop_config(serialize=self.light_serial)
         for i in range(self.n):
             self.term[i] = ti.Vector([self.op.b[i] ** 2, 0.0])  # b = 0 off the unknowns
 
@@ -125,20 +126,20 @@ class PCG:
 
     @ti.kernel
     def _copy_p_to_z(self):
-        ti.loop_config(serialize=light(self.n))
+        ti.loop_config(serialize=self.light_serial)
         for i in range(self.n):
             self.z[i] = self.op.p[i]
 
     @ti.kernel
     def _residual0_rows(self):
         """r = b - q (q = A p0), z = M^-1 r; term = (r.r, r.z)."""
-        ti.loop_config(serialize=light(self.n))
+        ti.loop_config(serialize=self.light_serial)
         for i in range(self.n):
             if self.op.unknown(i):
                 self.r[i] = self.op.b[i] - self.q[i]
         if ti.static(self.M.global_pass):
             self.M.correct(self.r, 1)
-        ti.loop_config(serialize=light(self.n))
+        ti.loop_config(serialize=self.light_serial)
         for i in range(self.n):
             if self.op.unknown(i):
                 ri = self.r[i]
@@ -175,7 +176,7 @@ class PCG:
                 self.red[4] = self.red[1]
                 self.red[5] += 1.0
             self.red[6] = alpha
-        ti.loop_config(serialize=light(self.n))
+        ti.loop_config(serialize=self.light_serial)
         for i in range(self.n):  # p += alpha d, r -= alpha q, z = M^-1 r
             alpha = self.red[6]
             if act == 1 and op.unknown(i):
@@ -191,7 +192,7 @@ class PCG:
                 self.term[i][0] = ri * ri
         if ti.static(M.global_pass):  # the preconditioner needs every r first
             M.correct(self.r, act)
-            ti.loop_config(serialize=light(self.n))
+            ti.loop_config(serialize=self.light_serial)
             for i in range(self.n):
                 if act == 1 and op.unknown(i):
                     ri = self.r[i]

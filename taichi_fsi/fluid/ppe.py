@@ -44,7 +44,6 @@ from the fluid (Adami et al. 2012), hydrostatic to the wall particle, clamped at
 import numpy as np
 import taichi as ti
 
-from ..dispatch import light
 
 from .particles import Kind, PClass, lattice_distances
 from ..neighbors import PairList
@@ -182,7 +181,7 @@ class PressurePoisson:
         rho |g| dx / 2 under still water, also at a contact line (n tilted up to 60 deg towards the dry wall), 0
         where the pressure does not rise into the water (spray, a jet's underside), continuous in between."""
         ps, surf = self.ps, self.surf
-        ti.loop_config(serialize=light(ps.n))
+        ti.loop_config(serialize=ps.light_serial)
         for i in range(ps.n):
             c = surf.cls[i]
             v = 0.0
@@ -262,7 +261,7 @@ class PressurePoisson:
         """Blend (``scale``, eq. [21], on the solved pressure: keeps A SPD), P_surf on the SURFACE particles,
         P = 0 on the other non-unknowns, optional clipping of negative pressure."""
         surf = self.surf
-        ti.loop_config(serialize=light(self.ps.n))
+        ti.loop_config(serialize=self.ps.light_serial)
         for i in range(self.ps.n):
             c = surf.cls[i]
             if c == PClass.BLEND and not ti.static(self.row_blend):
@@ -280,7 +279,7 @@ class PressurePoisson:
         """P = 0 off the unknowns (what ``finish`` leaves after every solve), for the start: a hydrostatic
         start holds rho g (H - y) on the particles that the classes make Dirichlet (a dam break's free side),
         and the first solve would read it as their boundary value, i.e. solve the column as if still held."""
-        ti.loop_config(serialize=light(self.ps.n))
+        ti.loop_config(serialize=self.ps.light_serial)
         for i in range(self.ps.n):
             if not self.unknown(i):
                 self.p[i] = 0.0

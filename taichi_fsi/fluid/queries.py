@@ -6,8 +6,6 @@ particle set; only ``water_level`` reads positions back (a few gauges).
 import numpy as np
 import taichi as ti
 
-from ..dispatch import light
-
 from ..config import PRESSURE_PROBE_METHODS
 from ..sph_kernel import SUPPORT, w
 from .particles import Kind, PClass
@@ -26,7 +24,7 @@ class FluidQueries:
     def _front(self, block: ti.i32) -> float:
         ps = self.ps
         m = -1e30
-        ti.loop_config(serialize=light(ps.n))
+        ti.loop_config(serialize=ps.light_serial)
         for i in range(ps.n):
             if ps.kind[i] == Kind.FLUID and (block < 0 or ps.blk[i] == block):
                 ti.atomic_max(m, ps.x[i][0])
@@ -139,7 +137,7 @@ class FluidQueries:
     def _max_energy(self, phi0: float) -> float:
         ps = self.ps
         self.e_max[None] = -1e300
-        ti.loop_config(serialize=light(ps.n))
+        ti.loop_config(serialize=ps.light_serial)
         for i in range(ps.n):
             if ps.kind[i] == Kind.FLUID:
                 ti.atomic_max(self.e_max[None], 0.5 * ps.v[i].norm_sqr() - ps.g[None].dot(ps.x[i]) - phi0)
@@ -149,7 +147,7 @@ class FluidQueries:
     def _energy_above(self, phi0: float, e: float) -> ti.i32:
         ps = self.ps
         self.bad[None] = -1
-        ti.loop_config(serialize=light(ps.n))
+        ti.loop_config(serialize=ps.light_serial)
         for i in range(ps.n):
             if ps.kind[i] == Kind.FLUID:
                 if 0.5 * ps.v[i].norm_sqr() - ps.g[None].dot(ps.x[i]) - phi0 >= e:
@@ -171,7 +169,7 @@ class FluidQueries:
     def _nonfinite(self) -> ti.i32:
         ps = self.ps
         self.bad[None] = -1
-        ti.loop_config(serialize=light(ps.n))
+        ti.loop_config(serialize=ps.light_serial)
         for i in range(ps.n):
             ok = True
             for k in ti.static(range(2)):

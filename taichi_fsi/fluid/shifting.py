@@ -55,8 +55,6 @@ from enum import IntEnum
 
 import taichi as ti
 
-from ..dispatch import light
-
 from .particles import Kind, PClass
 from ..sph_kernel import SUPPORT, grad_w, inverse_or_identity, w
 
@@ -250,7 +248,7 @@ class Shifter:
     @ti.kernel
     def _pass_c(self):
         f = self.f
-        ti.loop_config(serialize=light(f.n))
+        ti.loop_config(serialize=f.light_serial)
         for i in range(f.n):
             if f.kind[i] == Kind.FLUID:
                 f.pairs.forget(i)  # pass A's pairs were at r^{n+1} before the shift

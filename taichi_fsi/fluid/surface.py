@@ -31,7 +31,6 @@ import numpy as np
 import taichi as ti
 
 from .particles import Kind, PClass, lattice_distances
-from ..dispatch import light
 from ..sph_kernel import SUPPORT, grad_w, w, w_np
 
 Geo = ti.types.struct(div_r=float, M=ti.types.matrix(2, 2, float), G=ti.types.matrix(2, 2, float),
@@ -115,7 +114,7 @@ class Surface:
         ps, visc = self.ps, self.visc
         g = ps.grid
         visc.nu_t_top[None] = 0.0
-        ti.loop_config(serialize=light(g.nx * g.ny))
+        ti.loop_config(serialize=g.light_serial_cells)
         for c in range(g.nx * g.ny):
             f = 0
             for k in range(g.cell_start[c], g.cell_start[c + 1]):

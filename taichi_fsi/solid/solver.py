@@ -28,10 +28,9 @@ The fluid solver and its coupling read the fields ``n``, ``X0``, ``u``, ``v``, `
 import numpy as np
 import taichi as ti
 
-from ..dispatch import light
-
 from .. import sph_kernel as K
 from ..config import SceneConfig
+from ..dispatch import light
 from ..neighbors import CellGrid
 from ..timestep import solid_p_wave_speed, solid_stable_dt
 from .materials import MODELS, material_cauchy, material_pk1, strain_energy
@@ -54,6 +53,7 @@ class SolidSolver:
         self.cfg = cfg
         self.names = list(layout.names)
         n = self.n = int(layout.n)
+        self.light_serial = light(n)  # taichi_fsi/dispatch.py
         self.h = float(cfg.solid_h)
         self.vol = float(cfg.solid_dx) ** 2  # reference volume V0 of every particle (2D)
         av = cfg.solid_solver.artificial_viscosity
@@ -311,7 +311,7 @@ class SolidSolver:
         self.diag_ee[None] = 0.0
         self.diag_umax[None] = 0.0
         self.diag_bad[None] = -1
-        ti.loop_config(serialize=light(self.n))
+        ti.loop_config(serialize=self.light_serial)
         for a in range(self.n):
             b = self.block[a]
             F = self._deformation_gradient(a)
@@ -348,7 +348,7 @@ class SolidSolver:
 
     @ti.kernel
     def _keep_peak(self):
-        ti.loop_config(serialize=light(self.n))
+        ti.loop_config(serialize=self.light_serial)
         for a in range(self.n):
             self.u_peak[a] = self.u[a]
             self.v_peak[a] = self.v[a]
@@ -415,7 +415,7 @@ class SolidSolver:
 
     @ti.kernel
     def _material_points(self, fi: ti.template(), fd: ti.template(), fo: ti.template(), k: int):
-        ti.loop_config(serialize=light(fi.shape[0]))
+        ti.loop_config(serialize=True)
         for q in range(k):
             a = fi[q]
             F = self._deformation_gradient(a)
@@ -438,7 +438,7 @@ class SolidSolver:
 
     @ti.kernel
     def _cauchy(self):
-        ti.loop_config(serialize=light(self.n))
+        ti.loop_config(serialize=self.light_serial)
         for a in range(self.n):
             self.sigma[a] = self._cauchy_of(a)
 
