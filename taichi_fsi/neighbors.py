@@ -89,7 +89,7 @@ class CellGrid:
             ti.atomic_add(self.cell_count[flat], 1)
 
     @ti.kernel
-    def _count(self, x: ti.template(), n: ti.i32):
+    def _count(self, x: ti.template(), n: ti.i32) -> ti.i32:
         self.bad[None] = -1
         ti.loop_config(serialize=self.light_serial_cells)
         for c in range(self.nx * self.ny + 1):
@@ -97,9 +97,10 @@ class CellGrid:
         ti.loop_config(serialize=self.light_serial)
         for i in range(n):
             self._bin(i, x[i])
+        return self.bad[None]
 
     @ti.kernel
-    def _count_parked(self, x: ti.template(), tag: ti.template(), parked: ti.i32, n: ti.i32):
+    def _count_parked(self, x: ti.template(), tag: ti.template(), parked: ti.i32, n: ti.i32) -> ti.i32:
         self.bad[None] = -1
         ti.loop_config(serialize=self.light_serial_cells)
         for c in range(self.nx * self.ny + 1):
@@ -111,6 +112,7 @@ class CellGrid:
                 ti.atomic_add(self.cell_count[self.nx * self.ny], 1)
             else:
                 self._bin(i, x[i])
+        return self.bad[None]
 
     @ti.kernel
     def _scan_scatter(self, n: ti.i32):
@@ -137,10 +139,9 @@ class CellGrid:
         if n > self.capacity:
             raise ValueError(f"CellGrid capacity {self.capacity} < {n} particles")
         if parked is None:
-            self._count(x, n)
+            bad = int(self._count(x, n))
         else:
-            self._count_parked(x, parked[0], int(parked[1]), n)
-        bad = int(self.bad[None])
+            bad = int(self._count_parked(x, parked[0], int(parked[1]), n))
         if bad >= 0:
             raise DomainError(bad, x[bad], what)
         self._scan_scatter(n)

@@ -81,8 +81,9 @@ class TwoLevel:
         self._pair_coarse_listed(i, j, op.wab(i, j, (op.ps.xs[i] - op.ps.xs[j]).norm_sqr()), acc)
 
     @ti.kernel
-    def setup(self):
-        """Number the active cells, assemble A_c in envelope storage, factorise it (serial)."""
+    def setup(self) -> ti.i32:
+        """Number the active cells, assemble A_c in envelope storage, factorise it (serial). Returns 1 if the
+        coarse correction is on, 0 for a fallback to Jacobi."""
         op = self.op
         grid = op.ps.grid
         ti.loop_config(serialize=self.light_serial_cells)
@@ -154,11 +155,11 @@ class TwoLevel:
                             else:
                                 self.info[1] = 0  # not positive: Jacobi for this step
                                 self.env[ok_ + k - fk] = 1.0
+        return self.info[1]
 
     def prepare(self):
         """Per-step set-up (after the PPE rows): returns True if the coarse correction is on."""
-        self.setup()
-        ok = int(self.info[1]) == 1
+        ok = int(self.setup()) == 1
         if not ok:
             self.fallbacks += 1
         return ok

@@ -93,9 +93,14 @@ class Correction:
     def apply(self, dt: float):
         self._correct_advect(dt)
 
+    @ti.kernel
+    def _limits(self) -> ti.types.vector(2, float):
+        return ti.Vector([self.stat[0], self.stat[1]])
+
     def read_limits(self):
-        """Host copies of the step's largest speed and acceleration (after the step)."""
-        self.u_max = float(self.stat[0])
-        self.a_max = float(self.stat[1])
+        """Host copies of the step's largest speed and acceleration (after the step; one read)."""
+        v = self._limits()
+        self.u_max = float(v[0])
+        self.a_max = float(v[1])
 
 

@@ -85,19 +85,24 @@ class PCG:
             t += s
         return t
 
-    @ti.kernel
-    def _reduce_into(self, k0: ti.i32, k1: ti.i32):
-        """red[k0], red[k1] = the ordered sums of term[:, 0], term[:, 1] (k < 0: not stored)."""
+    @ti.func
+    def _reduce(self, k0: ti.template(), k1: ti.template()):
+        """red[k0], red[k1] = the ordered sums of term[:, 0], term[:, 1] (k < 0: not stored); a top-level
+        one-thread block."""
         ti.loop_config(serialize=True)
         for _ in range(1):
             t = self._ordered_sum()
-            if k0 >= 0:
+            if ti.static(k0 >= 0):
                 self.red[k0] = t[0]
-            if k1 >= 0:
+            if ti.static(k1 >= 0):
                 self.red[k1] = t[1]
 
-    # ---- the steps of a solve -------------------------------------------------------------------
     @ti.kernel
+    def _reduce_into(self, k0: ti.template(), k1: ti.template()):
+        self._reduce(k0, k1)
+
+    # ---- the steps of a solve -------------------------------------------------------------------
+    @ti.func
     def _b_terms(self):
         ti.loop_config(serialize=self.light_serial)
         for i in range(self.n):
@@ -114,6 +119,10 @@ class PCG:
 
     @ti.kernel
     def _apply_rows(self, beta: float):
+        self._apply_rows_loops(beta)
+
+    @ti.func
+    def _apply_rows_loops(self, beta):
         """q = A (z + beta d) on the unknowns; term[:, 0] = dn . q."""
         self.op.pre_apply(beta, 1)
         for i in range(self.n):
@@ -124,13 +133,13 @@ class PCG:
                 self.q[i] = 0.0
                 self.term[i] = ti.Vector([0.0, 0.0])
 
-    @ti.kernel
+    @ti.func
     def _copy_p_to_z(self):
         ti.loop_config(serialize=self.light_serial)
         for i in range(self.n):
             self.z[i] = self.op.p[i]
 
-    @ti.kernel
+    @ti.func
     def _residual0_rows(self):
         """r = b - q (q = A p0), z = M^-1 r; term = (r.r, r.z)."""
         ti.loop_config(serialize=self.light_serial)
@@ -214,26 +223,35 @@ class PCG:
         self._apply_rows(beta)
         self._reduce_into(0, -1)
 
-    def start(self):
-        """|b|^2, the preconditioner's set-up, r = b - A p0 and z = M^-1 r with their dot products."""
+    @ti.kernel
+    def _start(self, beta0: float) -> ti.types.vector(2, float):
+        """|b|^2 (1 where b = 0), the iteration count 0, r = b - A p0 and z = M^-1 r with their dot products, in
+        one launch (beta0 = 0: the direction is p0; d is irrelevant). Returns (|b|^2, r.r)."""
         self._b_terms()
-        self._reduce_into(3, -1)
-        self.M.prepare()
+        self._reduce(3, -1)
+        ti.loop_config(serialize=True)
+        for _ in range(1):
+            if self.red[3] == 0.0:
+                self.red[3] = 1.0
+            self.red[5] = 0.0
         self._copy_p_to_z()
-        self.apply(0.0)  # q = A p0 (d is irrelevant with beta = 0)
+        self._apply_rows_loops(beta0)  # q = A p0
+        self._reduce(0, -1)
         self._residual0_rows()
-        self._reduce_into(2, 1)
+        self._reduce(2, 1)
+        return ti.Vector([self.red[3], self.red[2]])
+
+    def start(self):
+        """The preconditioner's set-up, then |b|^2, r = b - A p0 and z = M^-1 r with their dot products.
+        Returns (|b|^2, r.r)."""
+        self.M.prepare()
+        v = self._start(0.0)
+        return float(v[0]), float(v[1])
 
     def solve(self):
         """PCG on A p = b over the unknowns, warm-started from p. Returns (iters, rel_res, ok)."""
-        self.start()
-        bb = float(self.red[3])
-        if bb == 0.0:
-            bb = 1.0
-            self.red[3] = bb
-        self.red[5] = 0.0
+        bb, rr = self.start()
         tol2 = self.tol ** 2
-        rr = float(self.red[2])
         first, it = 1, 0
         while rr > tol2 * bb and it < self.max_iter:
             rr_new = self._iterate(first, tol2, self.max_iter)

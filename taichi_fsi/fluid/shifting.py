@@ -139,7 +139,7 @@ class Shifter:
                 acc.gc += Vj * gw
                 acc.nnb += 1
 
-    @ti.kernel
+    @ti.func
     def _pass_a(self):
         f = self.f
         for i in range(f.n):
@@ -211,7 +211,7 @@ class Shifter:
                 if dn > allowed:
                     d -= (dn - allowed) * n
 
-    @ti.kernel
+    @ti.func
     def _pass_b(self):
         f = self.f
         self.stat[0] = 0.0
@@ -245,7 +245,7 @@ class Shifter:
                 self.p_new[i] = f.p[i] + acc.gp.dot(d)  # eq. [33]
                 ti.atomic_max(self.stat[0], d.norm())
 
-    @ti.kernel
+    @ti.func
     def _pass_c(self):
         f = self.f
         ti.loop_config(serialize=f.light_serial)
@@ -257,16 +257,26 @@ class Shifter:
                 if self.surf.cls[i] != PClass.SURFACE:  # Dirichlet particles keep P = 0
                     f.p[i] = self.p_new[i]
 
-    def apply(self, dt=None):
-        """Shift the fluid particles in place (positions, velocity, pressure)."""
-        self.classify()
+    @ti.kernel
+    def _classify(self):
+        self._pass_a()
+        self._pass_b()
+
+    @ti.kernel
+    def _shift(self):
+        self._pass_a()
+        self._pass_b()
         self._pass_c()
+
+    def apply(self, dt=None):
+        """Shift the fluid particles in place (positions, velocity, pressure): passes A, B and C, one launch."""
+        self._allocate()
+        self._shift()
 
     def classify(self):
         """Passes A and B: classes, normals, the shift dr' and the corrected fields (nothing moves)."""
         self._allocate()
-        self._pass_a()
-        self._pass_b()
+        self._classify()
 
     # ---- queries --------------------------------------------------------------------------------
     def max_shift(self) -> float:

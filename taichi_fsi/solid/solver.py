@@ -72,7 +72,7 @@ class SolidSolver:
         self._peak = None  # (t, max |U|) of the first maximum of max |U| so far (``peak``)
         self._peak_parts = None  # its host copy, made when ``peak`` is read
         self._peak_open = True
-        self._diagnose()
+        self.diagnose()
         self._record()
 
     # ---- set-up (once) --------------------------------------------------------------------------
@@ -299,14 +299,19 @@ class SolidSolver:
                 self._step(dt_s, *self.gravity)
         self.t += dt_s * nsub
         self.steps += int(nsub)
-        self._diagnose()
+        self.diagnose()
         self._record()
 
     # ---- diagnostics ----------------------------------------------------------------------------
+    def diagnose(self):
+        """Kinetic and elastic energy and max |U| now (``diag``), and the largest index of a non-finite or
+        runaway particle (|v| above the P-wave speed, ``health``): one launch and one host read."""
+        d = self._diagnose()
+        self.diag = (float(d[0]), float(d[1]), float(d[2]))
+        self._bad = int(d[3])
+
     @ti.kernel
-    def _diagnose(self):
-        """Kinetic and elastic energy, max |U|, and the largest index of a non-finite or runaway
-        particle (|v| above the P-wave speed)."""
+    def _diagnose(self) -> ti.types.vector(4, float):
         self.diag_ke[None] = 0.0
         self.diag_ee[None] = 0.0
         self.diag_umax[None] = 0.0
@@ -325,9 +330,10 @@ class SolidSolver:
             speed = v.norm()
             if not (speed <= self.c_p_top[None]) or not (un <= 1e30):  # also catches NaN / inf
                 ti.atomic_max(self.diag_bad[None], a)
+        return ti.Vector([self.diag_ke[None], self.diag_ee[None], self.diag_umax[None], float(self.diag_bad[None])])
 
     def _record(self):
-        ke, ee, umax = float(self.diag_ke[None]), float(self.diag_ee[None]), float(self.diag_umax[None])
+        ke, ee, umax = self.diag
         self.energy_history.append((self.t, ke, ee))
         if self._peak_open and np.isfinite(umax):  # the first maximum of max |U| (then frozen)
             if self._peak is None or umax > self._peak[1]:
@@ -355,7 +361,7 @@ class SolidSolver:
             self.sigma_peak[a] = self._cauchy_of(a)
 
     def health(self):
-        bad = int(self.diag_bad[None])
+        bad = self._bad  # of the last diagnose()
         if bad < 0:
             return None
         x = self.X0[bad] + self.u[bad]
@@ -364,8 +370,8 @@ class SolidSolver:
                 f"(non-finite or above the P-wave speed {self.c_p:.4g} m/s)")
 
     def energy(self):
-        self._diagnose()
-        return {"kinetic": float(self.diag_ke[None]), "elastic": float(self.diag_ee[None])}
+        self.diagnose()
+        return {"kinetic": self.diag[0], "elastic": self.diag[1]}
 
     # ---- checkpoints (simulation.save_checkpoint / load_checkpoint) -----------------------------
     def state_fields(self):
@@ -378,7 +384,7 @@ class SolidSolver:
     def load_state_scalars(self, sc):
         self.t = float(sc["t"])
         self.steps = int(sc["steps"])
-        self._diagnose()
+        self.diagnose()
 
     # ---- queries --------------------------------------------------------------------------------
     def nearest_particle(self, block_name, at) -> int:
