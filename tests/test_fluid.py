@@ -186,8 +186,11 @@ def test_the_steps_pair_list_holds_every_neighbour_with_its_kernel_gradient():
     from taichi_fsi.neighbors import brute_force_pairs
     from taichi_fsi.sph_kernel import dw_dr_np
     fs = _tank(16)
-    _jittered(fs, 3, 0.2)
+    rng = _jittered(fs, 3, 0.2)
     n, h = fs.n, fs.ps.h
+    saved = fs.ps.v.to_numpy(), fs.ps.p.to_numpy()  # the module's shared tank: its own state, restored at the end
+    fs.ps.v.from_numpy(rng.normal(size=saved[0].shape))  # u* with a divergence and Dirichlet values: b != 0
+    fs.ps.p.from_numpy(rng.normal(size=saved[1].shape))
     fs.surface.geometry(0.0)
     x = fs.ps.xs.to_numpy()[:n]
     pl = fs.ps.pairs
@@ -214,6 +217,8 @@ def test_the_steps_pair_list_holds_every_neighbour_with_its_kernel_gradient():
     assert np.allclose(fs.ppe.b.to_numpy()[:n], b_listed, rtol=1e-12, atol=1e-12 * np.abs(b_listed).max())
     assert np.allclose(fs.ppe.diag.to_numpy()[:n], d_listed, rtol=1e-12)
     assert np.abs(b_listed).max() > 0
+    fs.ps.v.from_numpy(saved[0])
+    fs.ps.p.from_numpy(saved[1])
 
 
 def test_the_two_level_preconditioner_is_jacobi_plus_the_exact_galerkin_coarse_solve_on_the_cells():
