@@ -44,7 +44,6 @@ from the fluid (Adami et al. 2012), hydrostatic to the wall particle, clamped at
 import numpy as np
 import taichi as ti
 
-
 from .particles import Kind, PClass, lattice_distances
 from ..neighbors import PairList
 from ..sph_kernel import SUPPORT, dw_dr_np, r_dw_dr, w, w_np
