@@ -277,8 +277,8 @@ def pareto_plot(out, scene, rows, metric):
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("wall time [s] (2-core CPU; compile and rendering excluded)")
-    ax.set_ylabel(f"{metric} [%]")
-    ax.set_title(f"{scene}: run time against error")
+    ax.set_ylabel("error [%]")
+    ax.set_title(f"{scene}: run time against error\n({metric})", fontsize=10)  # a long metric name fits here
     ax.grid(alpha=0.3, which="both")
     ax.legend()
     fig.tight_layout()
