@@ -266,3 +266,38 @@ def test_still_tank_with_the_papers_shifting_stays_still_and_flat(scene_path, dx
     assert m["max_speed_run_over_sqrt_gH"] < bound, m
     assert m["surface_span_dx"] < 0.1, m
     assert m["particles_lost"] == 0
+
+
+def test_the_shift_carries_a_uniform_stream_along_a_free_slip_floor_without_changing_its_speed():
+    """Water streaming at U along the floor, its bottom row squeezed 0.3 dx towards the wall row, so the
+    shift lifts it off the wall. The Taylor correction of the velocity, eq. [22], must see the floor as
+    the pressure solve does, free slip (the wall particles' tangential velocity is the water's), so a
+    uniform stream stays uniform: |u' - U| under 1e-9 U away from the side walls. With the walls' own
+    velocity (0) in the gradient the floor reads as a no-slip shear layer of U over ~dx, and every shift
+    off the wall adds speed: up to +1.5 % of U here in one shift, a pump that drove a film on the
+    elastic gate's floor to 2.3 sqrt(2 g H)."""
+    U = 2.0
+    raw = {"name": "t", "domain": {"min": [-0.1, -0.1], "max": [0.5, 0.3]}, "resolution": {"dx": DX},
+           "time": {"end": 1.0}, "gravity": [0.0, 0.0],
+           "fluids": {"w": {"shape": {"box": {"min": [0, 0], "max": [0.4, 0.08]}}, "initial_pressure": "zero"}},
+           "walls": {"tank": {"shape": {"box_outline": {"min": [0, 0], "max": [0.4, 0.16]}}, "open_top": True}},
+           "shifting": {"scheme": "paper"}}
+    cfg = build_scene(raw)
+    fl = fluid_layout(cfg)
+    fl.x[np.abs(fl.x[:, 1] - 0.5 * DX) < 1e-9, 1] -= 0.3 * DX
+    f = FluidSolver(cfg, fl, wall_layout(cfg))
+    kind = f.ps.kind.to_numpy()
+    v = f.ps.v.to_numpy()
+    v[kind == 0] = (U, 0.0)
+    f.ps.v.from_numpy(v)
+    f.prepare(1e-9)  # the boundary's free-slip velocity of the step (u* = u at this dt)
+    f.shift.classify()
+    inv = f.ps.ordered()
+    fluid = f.ps.kind.to_numpy()[:f.n][inv] == 0
+    x = f.ps.x.to_numpy()[:f.n][inv][fluid]
+    dr = f.shift.dr.to_numpy()[:f.n][inv][fluid]
+    un = f.shift.v_new.to_numpy()[:f.n][inv][fluid]
+    mid = (x[:, 0] > 0.1) & (x[:, 0] < 0.3)
+    bottom = mid & (x[:, 1] < DX)
+    assert dr[bottom, 1].min() > 1e-3 * DX  # the shift does lift the squeezed row off the wall
+    assert np.abs(un[mid] - (U, 0.0)).max() < 1e-9 * U, np.abs(un[mid] - (U, 0.0)).max()

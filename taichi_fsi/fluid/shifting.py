@@ -44,9 +44,12 @@ The still tank scene sets ``air`` with a guard of 1.1; ``air`` without the guard
 into a dry corner into the wall row, and the default stays ``wall``, 0 (measurements and commands:
 docs/METHOD.md 7.5).
 
-The Taylor correction's velocity gradient sees a boundary particle's prescribed velocity, a moving
-wall's particle its free-slip velocity of the step's solve (:mod:`.surface`): a lifted gate's speed is
-no velocity of the water sliding past it.
+The Taylor correction's velocity gradient sees each boundary particle's free-slip velocity of the step
+(``visc.us``, :mod:`.surface`: its own normal velocity, the water's Shepard mean along the wall), the
+velocity the pressure solve's div u* sees. With its prescribed velocity a fixed floor would read as a
+no-slip shear layer under water streaming along it, and every shift off the wall would add speed that
+the free-slip momentum equation never takes back (docs/METHOD.md 7.5); a lifted gate's 6 m/s would be
+a velocity of the water sliding past it.
 
 Classes are stored in ``cls`` (the :class:`ShiftClass` values) for the renderer's particle-class
 colouring and the detached-particle count.
@@ -185,9 +188,7 @@ class Shifter:
             gc = self.L[i] @ gw
             vj = f.v[j]
             if f.kind[j] != Kind.FLUID:
-                vj = f.vb[j]  # prescribed boundary velocity (walls; solid particles: their own)
-                if f.moving_wall(j):  # its free-slip velocity of the solve (a lifted gate's 6 m/s is no
-                    vj = self.surf.visc.us[j]  # velocity for the water it slides past)
+                vj = self.surf.visc.us[j]  # its free-slip velocity of the solve, as the PPE sees it
             acc.gv += f.volume(j) * (vj - f.v[i]).outer_product(gc)
             acc.gp += f.volume(j) * (f.p[j] - f.p[i]) * gc
             if self.cls[j] == ShiftClass.FREE_SURFACE and r < f.h and r < acc.near:
