@@ -3,7 +3,7 @@
 name: dam_break
 benchmark: dam_break
 domain: {min: [-0.03, -0.03], max: [0.614, 2.5]}   # room above the tank for the run-up jet's spray
-resolution: {dx: 0.0048667, playground_dx: 0.0097}          # a / 30: 30 x 60 fluid particles
+resolution: {dx: 0.0032444, playground_dx: 0.0097}          # a / 45: 45 x 90 fluid particles (the front against the MPS run: docs/METHOD.md 7.5)
 time: {end: 0.6, cfl: 0.25}           # front at the far wall at t sqrt(2g/a) = 3.1 (0.27 s), then the run-up jet
 fluids:
   water:
