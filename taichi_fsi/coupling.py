@@ -56,20 +56,20 @@ class MobileSolid:
 
     @ti.func
     def _pair_mob(self, i, j, acc: ti.template()):
-        # acc.v += V_j dn_j grad W_ij over fluid unknowns j, dn = z + beta d (acc.s carries beta)
+        # acc.v += V_j dn_j grad W_ij over fluid unknowns j, dn the CG's direction
         ps, cg = self.ps, self.ppe.cg
         rab = ps.xs[i] - ps.xs[j]
         if ps.kind[j] == Kind.FLUID and self.ppe.unknown(j) and rab.norm_sqr() < (SUPPORT * ps.h) ** 2:
-            acc.v += ps.volume(j) * (cg.z[j] + acc.s * cg.d[j]) * grad_w(rab, ps.h)
+            acc.v += ps.volume(j) * cg.dn[j] * grad_w(rab, ps.h)
 
     @ti.func
-    def prepare(self, beta, act):
-        """gs at every solid particle for the direction dn = z + beta d (act = 0: an inactive CG
-        iteration, skipped): a top-level loop, before the product's rows."""
+    def prepare(self, act):
+        """gs at every solid particle for the CG's direction dn (act = 0: an inactive CG iteration,
+        skipped): a top-level loop, after the direction's and before the product's rows."""
         ps = self.ps
         for i in range(ps.n):
             if act == 1 and ps.kind[i] == Kind.SOLID:
-                acc = Sum(s=beta, v=ti.Vector.zero(float, 2))
+                acc = Sum(s=0.0, v=ti.Vector.zero(float, 2))
                 if self.ppe.unknown(i):  # its listed neighbours hold every fluid unknown near it
                     self.ppe.pairs.for_each(i, ps.xs[i], ps.grid, self._pair_mob, acc)
                 elif self.surf.cls[i] != PClass.IDLE:  # dry (Dirichlet): no list of its own
@@ -98,12 +98,12 @@ class MobileSolid:
     @ti.func
     def rhs(self):
         """b += B p_old (p_old: last step's pressure, the warm start), so that the solve sees the motion
-        of the pressure's change. Top-level loops, after every row's b; the CG's z is scratch here."""
+        of the pressure's change. Top-level loops, after every row's b; the CG's dn is scratch here."""
         ps, ppe = self.ps, self.ppe
         ti.loop_config(serialize=ps.light_serial)
         for i in range(ps.n):
-            ppe.cg.z[i] = ps.p[i] if ppe.unknown(i) else 0.0
-        self.prepare(0.0, 1)
+            ppe.cg.dn[i] = ps.p[i] if ppe.unknown(i) else 0.0
+        self.prepare(1)
         for i in range(ps.n):
             if ps.kind[i] == Kind.FLUID and ppe.unknown(i):
                 acc = Sum(s=0.0, v=ti.Vector.zero(float, 2))

@@ -3,10 +3,10 @@
 The solver takes an *operator* and a *preconditioner*:
 
 * operator: ``n``; fields ``b`` (right-hand side) and ``p`` (the solution, warm start on entry);
-  ``unknown(i)`` (ti.func: rows in the solve); ``pre_apply(beta, act)`` (ti.func, top-level loops the
-  product needs first); ``row_product(i, dn_i, beta)`` (ti.func: (A dn)_i for the direction
-  dn = z + beta d, which the operator reads from the solver's ``z`` and ``d``: the CG's direction
-  update is fused into the product); ``attach(cg)``. The fluid's is
+  ``unknown(i)`` (ti.func: rows in the solve); ``pre_apply(act)`` (ti.func, top-level loops the
+  product needs first); ``row_product(i, dn_i)`` (ti.func: (A dn)_i for the direction dn, which the
+  operator reads from the solver's ``dn``: z + beta d on the unknowns, 0 elsewhere, formed once per
+  iteration so that each neighbour of a row is one load); ``attach(cg)``. The fluid's is
   :class:`~taichi_fsi.fluid.ppe.PressurePoisson`.
 * preconditioner: ``prepare()`` (per solve, host; True if it is fully on), ``global_pass`` (True if
   ``correct(r, act)`` needs every residual first), ``correct(r, act)`` (ti.func, top-level loops),
@@ -65,7 +65,7 @@ class PCG:
         self.z = ti.field(float, m)
         self.q = ti.field(float, m)
         self.d = ti.field(float, m)  # CG direction
-        self.dn = ti.field(float, m)  # next direction (written by the product, copied to d by the update)
+        self.dn = ti.field(float, m)  # this iteration's direction z + beta d (0 off the unknowns; copied to d by the update)
         self.red = ti.field(float, 7)
         self.n_chunks = (m + RED_CHUNK - 1) // RED_CHUNK
         self.term = ti.Vector.field(2, float, m)  # per-row terms of the dot products (summed in order)
@@ -109,11 +109,18 @@ class PCG:
             self.term[i] = ti.Vector([self.op.b[i] ** 2, 0.0])  # b = 0 off the unknowns
 
     @ti.func
-    def _apply_row(self, i, beta):
-        """dn_i = z_i + beta d_i, q_i = (A dn)_i; returns dn_i q_i."""
-        di = self.z[i] + beta * self.d[i]
-        self.dn[i] = di
-        qi = self.op.row_product(i, di, beta)
+    def _direction(self, beta, act):
+        """dn = z + beta d on the unknowns, 0 elsewhere (act = 0: an inactive iteration, unchanged)."""
+        ti.loop_config(serialize=self.light_serial)
+        for i in range(self.n):
+            if act == 1:
+                self.dn[i] = self.z[i] + beta * self.d[i] if self.op.unknown(i) else 0.0
+
+    @ti.func
+    def _apply_row(self, i):
+        """q_i = (A dn)_i; returns dn_i q_i."""
+        di = self.dn[i]
+        qi = self.op.row_product(i, di)
         self.q[i] = qi
         return di * qi
 
@@ -124,12 +131,12 @@ class PCG:
     @ti.func
     def _apply_rows_loops(self, beta):
         """q = A (z + beta d) on the unknowns; term[:, 0] = dn . q."""
-        self.op.pre_apply(beta, 1)
+        self._direction(beta, 1)
+        self.op.pre_apply(1)
         for i in range(self.n):
             if self.op.unknown(i):
-                self.term[i] = ti.Vector([self._apply_row(i, beta), 0.0])
+                self.term[i] = ti.Vector([self._apply_row(i), 0.0])
             else:
-                self.dn[i] = 0.0
                 self.q[i] = 0.0
                 self.term[i] = ti.Vector([0.0, 0.0])
 
@@ -171,10 +178,11 @@ class PCG:
         beta = 0.0
         if first == 0 and self.red[4] != 0.0:
             beta = self.red[1] / self.red[4]
-        op.pre_apply(beta, act)
-        for i in range(self.n):  # q = A (z + beta d)
+        self._direction(beta, act)
+        op.pre_apply(act)
+        for i in range(self.n):  # q = A dn
             if act == 1 and op.unknown(i):
-                self.term[i][0] = self._apply_row(i, beta)
+                self.term[i][0] = self._apply_row(i)
         ti.loop_config(serialize=True)
         for _ in range(1):
             self.red[0] = self._ordered_sum()[0]  # d.q (inactive: unused)

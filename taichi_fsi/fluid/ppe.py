@@ -72,7 +72,7 @@ class PressurePoisson:
         self.w_full, self.sigma0 = full_support_weight(ps.h, ps.dx, ps.eta2)
         self.solid_term = None  # coupling.MobileSolid, set by the coupling before the first step
         self.with_solid = False
-        self.cg = None  # the solver this operator is applied in (its z, d: the direction dn = z + beta d)
+        self.cg = None  # the solver this operator is applied in (its dn: the CG direction)
         n = ps.x.shape[0]
         self.b = ti.field(float, n)
         self.diag = ti.field(float, n)
@@ -222,13 +222,10 @@ class PressurePoisson:
     # ---- the product ----------------------------------------------------------------------------
     @ti.func
     def _pair_listed(self, i, j, wab, acc: ti.template()):
-        # acc.s += w_ab (dn_a - dn_b), dn = z + beta d (the CG direction update, fused); acc.v = (dn_a, beta);
-        # a recorded pair, with the weight assemble computed
+        # acc.s += w_ab (dn_a - dn_b), dn the CG direction (0 off the unknowns: P = 0 for a Dirichlet
+        # neighbour); acc.v[0] = dn_a; a recorded pair, with the weight assemble computed
         ps, cg = self.ps, self.cg
-        dj = 0.0
-        if not self.dirichlet(self.surf.cls[j]):
-            dj = cg.z[j] + acc.v[1] * cg.d[j]
-        acc.s += wab * (acc.v[0] - dj)
+        acc.s += wab * (acc.v[0] - cg.dn[j])
         if ti.static(self.with_solid):
             if ps.kind[i] == Kind.FLUID and ps.kind[j] == Kind.SOLID:
                 acc.s -= self.solid_term.pair(j, ps.xs[i] - ps.xs[j])
@@ -241,15 +238,15 @@ class PressurePoisson:
             self._pair_listed(i, j, self.wab(i, j, r2), acc)
 
     @ti.func
-    def pre_apply(self, beta, act):
+    def pre_apply(self, act):
         """Top-level loops the product needs first (the mobile solid's sums; act = 0: skipped)."""
         if ti.static(self.with_solid):
-            self.solid_term.prepare(beta, act)
+            self.solid_term.prepare(act)
 
     @ti.func
-    def row_product(self, i, di, beta):
-        """(A dn)_i with dn = z + beta d of the attached CG (di = dn_i)."""
-        acc = Sum(s=0.0, v=ti.Vector([di, beta]))
+    def row_product(self, i, di):
+        """(A dn)_i with dn the attached CG's direction (di = dn_i)."""
+        acc = Sum(s=0.0, v=ti.Vector([di, 0.0]))
         self.pairs.for_each_weighted(i, self.ps.xs[i], self.ps.grid, self._pair_listed, self._pair_apply, acc)
         acc.s += self.dshift[i] * di
         return acc.s
