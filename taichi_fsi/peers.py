@@ -106,8 +106,9 @@ def run_splishsplash(binary, cfg, folder: Path, timeout=None) -> dict:
     scene = folder / "scene.json"
     scene.write_text(json.dumps(splishsplash_scene(cfg, str(obj.resolve())), indent=1))
     env = dict(os.environ, OMP_NUM_THREADS=str(os.cpu_count() or 1))
+    # absolute paths: SPHSimulator reads a relative scene path from its own folder, not the working one
     cmd = [str(binary), "--no-gui", "--no-initial-pause", "--stopAt", str(cfg.time.end),
-           "--output-dir", str(folder / "output"), str(scene)]
+           "--output-dir", str((folder / "output").resolve()), str(scene.resolve())]
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=timeout)
     (folder / "splishsplash.log").write_text(proc.stdout + proc.stderr)
     if proc.returncode != 0:

@@ -1,4 +1,6 @@
 """The peer codes beside `taichi-fsi bench` (taichi_fsi/peers.py): the scene they run, their log, the table."""
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -62,3 +64,21 @@ def test_the_bench_table_gives_each_dfsph_run_as_a_multiple_of_the_peers_step_ti
     assert row["dam_break_dfsph/two_level"].rstrip(" |").endswith("3.00")
     assert row["dam_break_dfsph/SPlisHSPlasH DFSPH"].rstrip(" |").endswith("1.00")
     assert row["hydrostatic/two_level"].endswith("|  |")  # no peer for the still tank
+
+
+def test_the_peer_is_given_absolute_paths_from_a_relative_bench_folder(tmp_path, monkeypatch):
+    """SPHSimulator opens a relative scene path from its own folder: run from the repository root with the
+    bench's default relative --out, the scene must reach it as an absolute path. The stand-in binary reads
+    its scene from another working directory and prints a log like SPlisHSPlasH's."""
+    exe = tmp_path / "bin" / "SPHSimulator"
+    exe.parent.mkdir()
+    exe.write_text('#!/bin/sh\nfor a; do last=$a; done\ncd / && test -f "$last" || exit 11\n'
+                   'echo "Number of fluid particles: 10"\necho "Average time: SimStep: 1.0 ms"\n'
+                   'echo "Time sum: SimStep: 5.0 ms"\n')
+    exe.chmod(0o755)
+    cfg, _ = load_scene(bench.scene_file("dam_break_dfsph"), [])
+    work = tmp_path / "repo"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    row = peers.run_splishsplash(exe, cfg, Path("renders") / "peer")
+    assert row["fluid"] == 10 and row["steps"] == 5 and row["step_s"] == pytest.approx(0.005)
