@@ -3,7 +3,8 @@
 
 Keys: the stepper's counters (``t``, ``steps``, ``substeps``, ``frame_index``, ``next_frame_t``,
 ``wall_time``), the probe rows (``probe_rows``, ``probe_next_t``), the PCG record (``pcg_iters``,
-``pcg_not_converged``), the stability checks' state (``warnings``, ``wall_penetration_checks``,
+``pcg_not_converged``), the time-step record (``dt_limit_names``, ``dt_limit_steps``: the fluid steps
+each limit set), the stability checks' state (``warnings``, ``wall_penetration_checks``,
 ``particle_energy_checks``, ``particle_energy_max_ratio``, ``energy_budget``, ``y_ref``; NaN for an
 unset budget or reference), the outflow's record (``particles_removed``, ``first_removal``: t, step,
 x, y, particle, all NaN before the first), and each solver's integrated state: ``<solver>/<field>``
@@ -33,6 +34,8 @@ def save_checkpoint(sim, path):
           "probe_rows": np.asarray(sim._probes.rows, float).reshape(-1, len(sim._probes.columns)),
           "probe_next_t": np.float64(sim._probes._next_t),
           "pcg_iters": np.asarray(sim.pcg_iters, np.int64), "pcg_not_converged": np.int64(sim.pcg_not_converged),
+          "dt_limit_names": np.asarray(list(sim.dt_limit_steps), dtype=str),
+          "dt_limit_steps": np.asarray(list(sim.dt_limit_steps.values()), np.int64),
           "warnings": np.asarray(mon.warnings, dtype=str), "wall_penetration_checks": np.int64(mon.wall_penetration_checks),
           "particle_energy_checks": np.int64(mon.particle_energy_checks),
           "particle_energy_max_ratio": np.float64(mon.particle_energy_max_ratio),
@@ -64,6 +67,8 @@ def load_checkpoint(sim, path):
     sim._probes._next_t = float(d["probe_next_t"])
     sim.pcg_iters = list(d["pcg_iters"])
     sim.pcg_not_converged = int(d["pcg_not_converged"])
+    if "dt_limit_names" in d.files:  # a checkpoint without the record: counted from the resume on
+        sim.dt_limit_steps = {str(k): int(v) for k, v in zip(d["dt_limit_names"], d["dt_limit_steps"])}
     if "warnings" in d.files:  # a checkpoint without the wall-penetration check's keys: none found
         mon.warnings = [str(w) for w in d["warnings"]]
         mon.wall_penetration_checks = int(d["wall_penetration_checks"])

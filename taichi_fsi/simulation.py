@@ -129,6 +129,7 @@ class Simulation:
         self.timers = defaultdict(float)
         self.pcg_iters = []
         self.pcg_not_converged = 0
+        self.dt_limit_steps = {}  # fluid steps each limit of the time-step rule set (summary's fluid_dt_limits)
         self.last_dt = None
         self.particles_removed = 0  # fluid particles that left the domain (domain.outflow: remove)
         self.first_removal = None  # {"t", "step", "x", "y", "particle"} of the first one out
@@ -243,7 +244,13 @@ class Simulation:
         """Advance one outer step. Raises UnstableError / DomainError on failure."""
         cfg = self.cfg
         t_step = time.perf_counter()
-        dt, nsub = outer_step(cfg, cfg.time.end - self.t, self.fluid.max_dt(self.t) if self.fluid is not None else None,
+        dt_f = None
+        if self.fluid is not None:
+            lim = self.fluid.dt_limits(self.t)
+            key = "time.dt" if cfg.time.dt is not None else min(lim, key=lim.get)
+            self.dt_limit_steps[key] = self.dt_limit_steps.get(key, 0) + 1
+            dt_f = lim[key] if key in lim else None
+        dt, nsub = outer_step(cfg, cfg.time.end - self.t, dt_f,
                               self.solid.stable_dt() if self.solid is not None else None)
         if self.fluid is not None:
             t0 = time.perf_counter()
@@ -447,6 +454,9 @@ class Simulation:
                     "preconditioner": self.cfg.fluid_solver.pcg.preconditioner if self.fluid else None,
                     # two_level: steps whose coarse solve could not be set up (Jacobi alone then)
                     "coarse_fallbacks": self.fluid.pcg.M.fallbacks if self.fluid else 0},
+            # fluid steps each limit of the time-step rule set: cfl, speed_floor (the cfl at the free-fall or a
+            # moving wall's speed), force, viscous, dt_max, time.dt
+            "fluid_dt_limits": dict(self.dt_limit_steps),
             "timers_s": dict(self.timers), "metrics": metrics,
             # the JIT compilation of the step's kernels: the first step's wall time less a later step's mean
             "compile_s": max(tm["first_step"] - later, 0.0) if self.steps else 0.0,

@@ -345,6 +345,8 @@ def test_coarse_hydrostatic_tank_keeps_bottom_pressure_and_has_no_solid(scene_pa
     assert m["p_bottom_error"] < 0.02, m
     assert m["max_speed_over_sqrt_gH"] < 0.02, m
     assert m["particles_lost"] == 0
+    # still water moves far slower than sqrt(2 g H): the time-step rule's speed floor sets every step
+    assert summary["fluid_dt_limits"] == {"speed_floor": summary["steps"]}, summary["fluid_dt_limits"]
     t, p = sim.probes()["t"], sim.probes()["p_bottom"]
     assert abs(t[-1] - end) < 1e-12
     dt = np.diff(t[1:])

@@ -127,5 +127,6 @@ def test_a_resumed_run_counts_the_removed_particles_as_an_unbroken_run(tmp_path)
     assert resumed.particles_removed == part.particles_removed and resumed.first_removal == part.first_removal
     b = resumed.run()
     assert (b["particles_removed"], b["first_removal"]) == (a["particles_removed"], a["first_removal"])
+    assert b["fluid_dt_limits"] == a["fluid_dt_limits"] and sum(a["fluid_dt_limits"].values()) == a["steps"]
     assert json.loads((tmp_path / "broken" / "summary.json").read_text())["first_removal"] == a["first_removal"]
     np.testing.assert_array_equal(resumed.particles()["fluid"]["x"], full.particles()["fluid"]["x"])

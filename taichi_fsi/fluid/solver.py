@@ -23,7 +23,7 @@ import time
 import numpy as np
 import taichi as ti
 
-from ..timestep import fluid_dt, speed_floor
+from ..timestep import fluid_dt_limits, speed_floor
 from .coarse import TwoLevel
 from .correction import Correction
 from .particles import Kind, ParticleSet, pad
@@ -196,11 +196,19 @@ class FluidSolver:
     def u_max(self):
         return self.correction.u_max
 
-    def max_dt(self, t: float = 0.0) -> float:
-        """The fluid step's limit for a step from time t (the moving walls' speed from t on)."""
+    def dt_limits(self, t: float = 0.0) -> dict:
+        """Each limit of the fluid step from time t (``timestep.fluid_dt_limits``; the moving walls' speed
+        from t on), with ``cfl`` named ``speed_floor`` where the floor, not the flow's speed, sets it."""
         c, v = self.correction, self.visc
         floor = speed_floor(self.cfg, self.walls, t) if self.walls else self.u_floor
-        return fluid_dt(self.cfg.time, self.ps.h, max(c.u_max, floor), c.a_max, v.nu + v.nu_t_max)
+        lim = fluid_dt_limits(self.cfg.time, self.ps.h, max(c.u_max, floor), c.a_max, v.nu + v.nu_t_max)
+        if c.u_max < floor:
+            lim["speed_floor"] = lim.pop("cfl")
+        return lim
+
+    def max_dt(self, t: float = 0.0) -> float:
+        """The fluid step's limit for a step from time t (the moving walls' speed from t on)."""
+        return min(self.dt_limits(t).values())
 
     def state_fields(self) -> dict:
         """The integrated state (in its current cell order) for checkpoint / resume; scratch fields
