@@ -39,7 +39,10 @@ def speed_floor(cfg, walls=None, t: float = 0.0) -> float:
 
 def fluid_dt_limits(time_cfg, h: float, u: float, a: float, nu: float) -> dict:
     """Each limit of the fluid step that applies: cfl, force (force_cfl > 0 and a > 0), viscous (nu > 0),
-    dt_max (time.dt_max set). Arguments as ``fluid_dt``."""
+    dt_max (time.dt_max set); the step's limit is their minimum (``FluidSolver.max_dt``).
+
+    u: largest fluid speed (already floored by the caller with speed_floor); a: largest acceleration of
+    the last step (0: none yet); nu: kinematic viscosity, eddy viscosity included."""
     lim = {"cfl": time_cfg.cfl * h / u}
     if time_cfg.force_cfl > 0 and a > 0:
         lim["force"] = time_cfg.force_cfl * math.sqrt(h / a)
@@ -48,14 +51,6 @@ def fluid_dt_limits(time_cfg, h: float, u: float, a: float, nu: float) -> dict:
     if time_cfg.dt_max is not None:
         lim["dt_max"] = time_cfg.dt_max
     return lim
-
-
-def fluid_dt(time_cfg, h: float, u: float, a: float, nu: float) -> float:
-    """The fluid step's limit from the CFL, force and viscous conditions and time.dt_max.
-
-    u: largest fluid speed (already floored by the caller with free_fall_speed); a: largest
-    acceleration of the last step (0: none yet); nu: kinematic viscosity, eddy viscosity included."""
-    return min(fluid_dt_limits(time_cfg, h, u, a, nu).values())
 
 
 def solid_p_wave_speed(cfg) -> float:
