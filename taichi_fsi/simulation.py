@@ -247,9 +247,9 @@ class Simulation:
         dt_f = None
         if self.fluid is not None:
             lim = self.fluid.dt_limits(self.t)
-            key = "time.dt" if cfg.time.dt is not None else min(lim, key=lim.get)
+            key = min(lim, key=lim.get) if cfg.time.dt is None else "time.dt"
             self.dt_limit_steps[key] = self.dt_limit_steps.get(key, 0) + 1
-            dt_f = lim[key] if key in lim else None
+            dt_f = lim.get(key)  # None with a fixed time.dt
         dt, nsub = outer_step(cfg, cfg.time.end - self.t, dt_f,
                               self.solid.stable_dt() if self.solid is not None else None)
         if self.fluid is not None:

@@ -1,7 +1,7 @@
 """The time-step rules (one place): the fluid step's limits, the solid's stable step and sub-steps, and
 the outer step a run takes.
 
-Used by the stepper (`Simulation.step`), the solvers (`FluidSolver.max_dt`, `SolidSolver.stable_dt`), by
+Used by the stepper (`Simulation.step`), the solvers (`FluidSolver.dt_limits`, `SolidSolver.stable_dt`), by
 `taichi-fsi check` (`Simulation`-free estimates) and by the playground, so that what a scene prints
 before it runs is what it runs with.
 
@@ -39,7 +39,7 @@ def speed_floor(cfg, walls=None, t: float = 0.0) -> float:
 
 def fluid_dt_limits(time_cfg, h: float, u: float, a: float, nu: float) -> dict:
     """Each limit of the fluid step that applies: cfl, force (force_cfl > 0 and a > 0), viscous (nu > 0),
-    dt_max (time.dt_max set); the step's limit is their minimum (``FluidSolver.max_dt``).
+    dt_max (time.dt_max set); the step's limit is their minimum (``Simulation.step``).
 
     u: largest fluid speed (already floored by the caller with speed_floor); a: largest acceleration of
     the last step (0: none yet); nu: kinematic viscosity, eddy viscosity included."""
@@ -83,8 +83,8 @@ def solid_outer_step(cfg) -> float:
 def outer_step(cfg, remaining: float, fluid_dt_limit=None, solid_dt_stable=None):
     """(dt, n_sub) of the next outer step with `remaining` simulated seconds to time.end.
 
-    A fluid scene steps time.dt if set, else fluid_dt_limit (``FluidSolver.max_dt()``), landing on
-    time.end in equal steps: dt = remaining / ceil(remaining / dt), so the step never jumps near the
+    A fluid scene steps time.dt if set, else fluid_dt_limit (the smallest of ``FluidSolver.dt_limits()``),
+    landing on time.end in equal steps: dt = remaining / ceil(remaining / dt), so the step never jumps near the
     end (a short last step spikes the pressure: the projection carries the last step's residual
     divergence, scaled by rho / dt). A solid-only scene steps ``solid_outer_step``, cut at time.end,
     with the sub-steps of the full step. n_sub: solid steps of dt / n_sub (solid_dt_stable:

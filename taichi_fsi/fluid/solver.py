@@ -181,7 +181,7 @@ class FluidSolver:
             self.shift.set_coefficients(shifting)
 
     def set_time_rule(self, time_cfg):
-        """The time-step rule's keys (time.cfl, ...): ``max_dt`` reads them at the next step."""
+        """The time-step rule's keys (time.cfl, ...): ``dt_limits`` reads them at the next step."""
         self.cfg = dataclasses.replace(self.cfg, time=time_cfg)
         if self.walls and time_cfg.end != self.walls.end:
             from ..motion import PeakSpeed
@@ -198,17 +198,14 @@ class FluidSolver:
 
     def dt_limits(self, t: float = 0.0) -> dict:
         """Each limit of the fluid step from time t (``timestep.fluid_dt_limits``; the moving walls' speed
-        from t on), with ``cfl`` named ``speed_floor`` where the floor, not the flow's speed, sets it."""
+        from t on), with ``cfl`` named ``speed_floor`` where the floor, not the flow's speed, sets it; the
+        step's limit is their minimum."""
         c, v = self.correction, self.visc
         floor = speed_floor(self.cfg, self.walls, t) if self.walls else self.u_floor
         lim = fluid_dt_limits(self.cfg.time, self.ps.h, max(c.u_max, floor), c.a_max, v.nu + v.nu_t_max)
         if c.u_max < floor:
             lim["speed_floor"] = lim.pop("cfl")
         return lim
-
-    def max_dt(self, t: float = 0.0) -> float:
-        """The fluid step's limit for a step from time t (the moving walls' speed from t on)."""
-        return min(self.dt_limits(t).values())
 
     def state_fields(self) -> dict:
         """The integrated state (in its current cell order) for checkpoint / resume; scratch fields
