@@ -35,6 +35,8 @@ def init(arch: str = "cpu", precision: str = None, **kwargs):
     _lean_source_positions()
     ti.init(arch=ti.cpu if arch == "cpu" else ti.gpu, default_fp=fp, default_ip=ti.i32,
             log_level=kwargs.pop("log_level", ti.WARN), **kwargs)
+    from .structs import remake
+    remake()  # the kernels' struct types in this precision, whichever modules came in before ti.init
     _initialised = want
 
 

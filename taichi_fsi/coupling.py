@@ -34,9 +34,8 @@ pressures (the momentum-exchange check).
 import taichi as ti
 
 from .fluid import Kind, PClass
+from .fluid.ppe import Sum
 from .sph_kernel import SUPPORT, grad_w
-
-Sum = ti.types.struct(s=float, v=ti.types.vector(2, float))
 
 
 @ti.data_oriented

@@ -95,3 +95,31 @@ def test_bench_and_stress_find_the_repository_scenes_and_refuse_to_run_without_t
     (tmp_path / "scenes").mkdir()
     (tmp_path / "scenes" / "hydrostatic.yaml").write_text((SCENES / "hydrostatic.yaml").read_text())
     assert bench.scene_file("hydrostatic") == tmp_path / "scenes" / "hydrostatic.yaml"
+
+
+def test_a_physics_module_imported_before_init_sums_in_the_precision_init_chose(tmp_path):
+    """A script that imports the solvers before taichi_fsi.init (as `from taichi_fsi.simulation import
+    Simulation` does) gets the run's f64 in the kernels' accumulators: a PPE row's divergence keeps 1e-12
+    next to 1 (f32 keeps nothing under 6e-8)."""
+    import subprocess
+    import sys
+    script = tmp_path / "order.py"
+    script.write_text(
+        "import taichi as ti\n"
+        "from taichi_fsi.fluid.ppe import Div\n"
+        "from taichi_fsi.fluid.surface import Geo\n"
+        "import taichi_fsi\n"
+        "taichi_fsi.init('cpu', 'f64')\n"
+        "@ti.kernel\n"
+        "def k() -> ti.types.vector(2, ti.f64):\n"
+        "    d = Div(div=0.0, diag=0.0, bdir=0.0, n_surf=0, near=0.0, cnt=0, ws=0.0, wps=0.0)\n"
+        "    d.div = 1.0 + 1e-12\n"
+        "    g = Geo(div_r=0.0, M=ti.Matrix.zero(float, 2, 2), G=ti.Matrix.zero(float, 2, 2),\n"
+        "            lap_u=ti.Vector.zero(float, 2), sigma=0.0, gs=ti.Vector.zero(float, 2), cnt=0)\n"
+        "    g.sigma = 1.0 + 1e-12\n"
+        "    return ti.Vector([d.div - 1.0, g.sigma - 1.0])\n"
+        "print(*k().to_numpy())\n")
+    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr[-2000:]
+    kept = [float(x) for x in out.stdout.split()[-2:]]
+    assert kept == pytest.approx([1e-12, 1e-12], rel=1e-3, abs=0.0), kept

@@ -21,8 +21,9 @@ particles. It matters at the contact line, where the pressure, hence the wall's 
 import taichi as ti
 
 from .particles import Kind
-Grad = ti.types.struct(g=ti.types.vector(2, float), rmin=float)
-Guard = ti.types.struct(s=float, v=ti.types.vector(2, float))
+from ..structs import struct
+Grad = struct(g=ti.types.vector(2, float), rmin=float)
+Guard = struct(s=float, v=ti.types.vector(2, float))
 
 
 @ti.data_oriented

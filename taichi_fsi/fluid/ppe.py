@@ -47,10 +47,11 @@ import taichi as ti
 from .particles import Kind, PClass, lattice_distances
 from ..neighbors import PairList
 from ..sph_kernel import SUPPORT, dw_dr_np, r_dw_dr, w, w_np
+from ..structs import struct
 
-Div = ti.types.struct(div=float, diag=float, bdir=float, n_surf=ti.i32, near=float, cnt=ti.i32, ws=float, wps=float)
-Sum = ti.types.struct(s=float, v=ti.types.vector(2, float))
-Ext = ti.types.struct(pw=float, rw=ti.types.vector(2, float), ws=float)
+Div = struct(div=float, diag=float, bdir=float, n_surf=ti.i32, near=float, cnt=ti.i32, ws=float, wps=float)
+Sum = struct(s=float, v=ti.types.vector(2, float))
+Ext = struct(pw=float, rw=ti.types.vector(2, float), ws=float)
 
 
 @ti.data_oriented

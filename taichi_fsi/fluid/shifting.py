@@ -60,6 +60,7 @@ import taichi as ti
 
 from .particles import Kind, PClass
 from ..sph_kernel import SUPPORT, grad_w, inverse_or_identity, w
+from ..structs import struct
 
 
 class ShiftClass(IntEnum):
@@ -69,9 +70,9 @@ class ShiftClass(IntEnum):
     SPLASHED = 3
 
 
-PassA = ti.types.struct(dr=ti.types.vector(2, float), div_r=float, M=ti.types.matrix(2, 2, float),
+PassA = struct(dr=ti.types.vector(2, float), div_r=float, M=ti.types.matrix(2, 2, float),
                         gc=ti.types.vector(2, float), nnb=ti.i32, cnt=ti.i32)
-PassB = ti.types.struct(near=float, n=ti.types.vector(2, float), gv=ti.types.matrix(2, 2, float),
+PassB = struct(near=float, n=ti.types.vector(2, float), gv=ti.types.matrix(2, 2, float),
                         gp=ti.types.vector(2, float), rb=float)
 
 

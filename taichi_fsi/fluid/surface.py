@@ -32,11 +32,12 @@ import taichi as ti
 
 from .particles import Kind, PClass, lattice_distances
 from ..sph_kernel import SUPPORT, grad_w, w, w_np
+from ..structs import struct
 
-Geo = ti.types.struct(div_r=float, M=ti.types.matrix(2, 2, float), G=ti.types.matrix(2, 2, float),
+Geo = struct(div_r=float, M=ti.types.matrix(2, 2, float), G=ti.types.matrix(2, 2, float),
                       lap_u=ti.types.vector(2, float), sigma=float,
                       gs=ti.types.vector(2, float), cnt=ti.i32)
-Wet = ti.types.struct(ws=float, wsurf=float, u=ti.types.vector(2, float))
+Wet = struct(ws=float, wsurf=float, u=ti.types.vector(2, float))
 
 
 @ti.data_oriented
