@@ -103,12 +103,6 @@ class PCG:
 
     # ---- the steps of a solve -------------------------------------------------------------------
     @ti.func
-    def _b_terms(self):
-        ti.loop_config(serialize=self.light_serial)
-        for i in range(self.n):
-            self.term[i] = ti.Vector([self.op.b[i] ** 2, 0.0])  # b = 0 off the unknowns
-
-    @ti.func
     def _direction(self, beta, act):
         """dn = z + beta d on the unknowns, 0 elsewhere (act = 0: an inactive iteration, unchanged)."""
         ti.loop_config(serialize=self.light_serial)
@@ -140,63 +134,58 @@ class PCG:
                 self.q[i] = 0.0
                 self.term[i] = ti.Vector([0.0, 0.0])
 
-    @ti.func
-    def _copy_p_to_z(self):
-        ti.loop_config(serialize=self.light_serial)
-        for i in range(self.n):
-            self.z[i] = self.op.p[i]
-
-    @ti.func
-    def _residual0_rows(self):
-        """r = b - q (q = A p0), z = M^-1 r; term = (r.r, r.z)."""
-        ti.loop_config(serialize=self.light_serial)
-        for i in range(self.n):
-            if self.op.unknown(i):
-                self.r[i] = self.op.b[i] - self.q[i]
-        if ti.static(self.M.global_pass):
-            self.M.correct(self.r, 1)
-        ti.loop_config(serialize=self.light_serial)
-        for i in range(self.n):
-            if self.op.unknown(i):
-                ri = self.r[i]
-                zi = self.M.value(i, ri)
-                self.z[i] = zi
-                self.term[i] = ti.Vector([ri * ri, ri * zi])
-            else:
-                self.r[i] = 0.0
-                self.z[i] = 0.0
-                self.term[i] = ti.Vector([0.0, 0.0])  # stays 0 for the whole solve (the unknowns are fixed)
-
     @ti.kernel
-    def _iterate(self, first: ti.i32, tol2: float, max_iter: ti.i32) -> float:
-        """One PCG iteration (alpha, beta and the stopping test on the device). Returns the new r.r, or -1 if
-        the iteration was inactive (converged, or at max_iter): the host's one read per iteration."""
+    def _pass(self, start: ti.i32, first: ti.i32, tol2: float, max_iter: ti.i32) -> ti.types.vector(2, float):
+        """start = 1: the solve's start: |b|^2 (1 where b = 0), the iteration count 0, r = b - A p0 and
+        z = M^-1 r with their dot products. start = 0: one PCG iteration (alpha, beta and the stopping test on
+        the device). Returns (|b|^2, r.r), r.r = -1 after an inactive iteration (converged, or at max_iter):
+        the host's one read per iteration. The start and the iteration are one kernel, so that the operator's
+        product and the preconditioner are compiled once (a PCG kernel less to compile in every fluid scene);
+        the start's own loop runs over range(n * start), empty in an iteration."""
         op, M = self.op, self.M
+        ti.loop_config(serialize=self.light_serial)
+        for i in range(self.n * start):
+            self.term[i] = ti.Vector([op.b[i] ** 2, 0.0])  # b = 0 off the unknowns
+            self.z[i] = op.p[i]  # the start's direction is p0 (beta = 0: d is irrelevant)
+        ti.loop_config(serialize=True)
+        for _ in range(1):
+            if start == 1:
+                self.red[3] = self._ordered_sum()[0]
+                if self.red[3] == 0.0:
+                    self.red[3] = 1.0
+                self.red[5] = 0.0
         act = 0
-        if self.red[2] > tol2 * self.red[3] and self.red[5] < max_iter:
+        if start == 1 or (self.red[2] > tol2 * self.red[3] and self.red[5] < max_iter):
             act = 1
         beta = 0.0
-        if first == 0 and self.red[4] != 0.0:
+        if start == 0 and first == 0 and self.red[4] != 0.0:
             beta = self.red[1] / self.red[4]
         self._direction(beta, act)
         op.pre_apply(act)
         for i in range(self.n):  # q = A dn
             if act == 1 and op.unknown(i):
                 self.term[i][0] = self._apply_row(i)
+            elif start == 1:
+                self.q[i] = 0.0
+                self.term[i] = ti.Vector([0.0, 0.0])
         ti.loop_config(serialize=True)
         for _ in range(1):
-            self.red[0] = self._ordered_sum()[0]  # d.q (inactive: unused)
-            alpha = 0.0
-            if act == 1:
-                if self.red[0] > 0.0:
-                    alpha = self.red[1] / self.red[0]
-                self.red[4] = self.red[1]
-                self.red[5] += 1.0
-            self.red[6] = alpha
+            self.red[0] = self._ordered_sum()[0]  # d.q (the start, an inactive iteration: unused)
+            if start == 0:
+                alpha = 0.0
+                if act == 1:
+                    if self.red[0] > 0.0:
+                        alpha = self.red[1] / self.red[0]
+                    self.red[4] = self.red[1]
+                    self.red[5] += 1.0
+                self.red[6] = alpha
         ti.loop_config(serialize=self.light_serial)
-        for i in range(self.n):  # p += alpha d, r -= alpha q, z = M^-1 r
-            alpha = self.red[6]
-            if act == 1 and op.unknown(i):
+        for i in range(self.n):  # the start: r = b - q; an iteration: p += alpha d, r -= alpha q, z = M^-1 r
+            if start == 1:
+                if op.unknown(i):
+                    self.r[i] = op.b[i] - self.q[i]
+            elif act == 1 and op.unknown(i):
+                alpha = self.red[6]
                 dn = self.dn[i]
                 self.d[i] = dn
                 op.p[i] += alpha * dn
@@ -209,8 +198,19 @@ class PCG:
                 self.term[i][0] = ri * ri
         if ti.static(M.global_pass):  # the preconditioner needs every r first
             M.correct(self.r, act)
-            ti.loop_config(serialize=self.light_serial)
-            for i in range(self.n):
+        ti.loop_config(serialize=self.light_serial)
+        for i in range(self.n):  # z = M^-1 r and the terms (r.r, r.z)
+            if start == 1:
+                if op.unknown(i):
+                    ri = self.r[i]
+                    zi = M.value(i, ri)
+                    self.z[i] = zi
+                    self.term[i] = ti.Vector([ri * ri, ri * zi])
+                else:
+                    self.r[i] = 0.0
+                    self.z[i] = 0.0
+                    self.term[i] = ti.Vector([0.0, 0.0])  # stays 0 for the whole solve (the unknowns are fixed)
+            elif ti.static(M.global_pass):
                 if act == 1 and op.unknown(i):
                     ri = self.r[i]
                     zi = M.value(i, ri)
@@ -224,36 +224,18 @@ class PCG:
             self.red[2] = t[0]
             if act == 1:
                 rr = t[0]
-        return rr
+        return ti.Vector([self.red[3], rr])
 
     def apply(self, beta: float):
         """q = A (z + beta d) and red[0] = dn . q (ordered sum)."""
         self._apply_rows(beta)
         self._reduce_into(0, -1)
 
-    @ti.kernel
-    def _start(self, beta0: float) -> ti.types.vector(2, float):
-        """|b|^2 (1 where b = 0), the iteration count 0, r = b - A p0 and z = M^-1 r with their dot products, in
-        one launch (beta0 = 0: the direction is p0; d is irrelevant). Returns (|b|^2, r.r)."""
-        self._b_terms()
-        self._reduce(3, -1)
-        ti.loop_config(serialize=True)
-        for _ in range(1):
-            if self.red[3] == 0.0:
-                self.red[3] = 1.0
-            self.red[5] = 0.0
-        self._copy_p_to_z()
-        self._apply_rows_loops(beta0)  # q = A p0
-        self._reduce(0, -1)
-        self._residual0_rows()
-        self._reduce(2, 1)
-        return ti.Vector([self.red[3], self.red[2]])
-
     def start(self):
         """The preconditioner's set-up, then |b|^2, r = b - A p0 and z = M^-1 r with their dot products.
         Returns (|b|^2, r.r)."""
         self.M.prepare()
-        v = self._start(0.0)
+        v = self._pass(1, 1, 0.0, 0)
         return float(v[0]), float(v[1])
 
     def solve(self):
@@ -262,7 +244,7 @@ class PCG:
         tol2 = self.tol ** 2
         first, it = 1, 0
         while rr > tol2 * bb and it < self.max_iter:
-            rr_new = self._iterate(first, tol2, self.max_iter)
+            rr_new = float(self._pass(0, first, tol2, self.max_iter)[1])
             first = 0
             if rr_new < 0.0:  # no progress possible (breakdown): stop and report
                 break
