@@ -146,10 +146,34 @@ class ParticleSet:
             if b.initial_pressure == "hydrostatic":
                 gp[:fl.n][fl.block == i] = self.rho * np.asarray(cfg.gravity, float)
         m = self.x.shape[0]
-        for f, a in ((self.x, x), (self.xs, x), (self.v, vb.copy()), (self.p, p), (self.kind, kind),
-                     (self.oid, np.arange(self.n, dtype=np.int32)), (self.blk, blk), (self.vb, vb),
-                     (self.wet, (kind != int(Kind.FLUID)).astype(np.int32)), (self.gp, gp)):
-            f.from_numpy(pad(a, m))
+        fp = self.float_dtype()
+        flt = lambda a: np.ascontiguousarray(pad(a, m), fp)  # noqa: E731
+        i32 = lambda a: np.ascontiguousarray(pad(a, m), np.int32)  # noqa: E731
+        self._load(flt(x), flt(vb), flt(p), i32(kind), i32(np.arange(self.n)), i32(blk),
+                   i32(kind != int(Kind.FLUID)), flt(gp))
+
+    def float_dtype(self):
+        """The numpy dtype of the run's float fields (f64 or f32, as taichi_fsi.init chose)."""
+        return np.float64 if self.p.dtype == ti.f64 else np.float32
+
+    @ti.kernel
+    def _load(self, x: ti.types.ndarray(), vb: ti.types.ndarray(), p: ti.types.ndarray(), kind: ti.types.ndarray(),
+              oid: ti.types.ndarray(), blk: ti.types.ndarray(), wet: ti.types.ndarray(), gp: ti.types.ndarray()):
+        """The start's per-particle state from host arrays of the fields' length: one kernel for all the
+        fields (a field's from_numpy compiles a kernel of its own)."""
+        for i in range(self.x.shape[0]):
+            xi = ti.Vector([x[i, 0], x[i, 1]])
+            self.x[i] = xi
+            self.xs[i] = xi
+            vi = ti.Vector([vb[i, 0], vb[i, 1]])
+            self.v[i] = vi
+            self.vb[i] = vi
+            self.p[i] = p[i]
+            self.kind[i] = kind[i]
+            self.oid[i] = oid[i]
+            self.blk[i] = blk[i]
+            self.wet[i] = wet[i]
+            self.gp[i] = ti.Vector([gp[i, 0], gp[i, 1]])
 
     def set_gravity(self, g):
         """The body force of u* and of the walls' extrapolated pressure from the next step on."""

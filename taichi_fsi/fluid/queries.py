@@ -97,6 +97,31 @@ class FluidQueries:
             out[k] = max(top + 0.5 * ps.dx - base, 0.0)
         return out
 
+    # ---- snapshots ------------------------------------------------------------------------------
+    @ti.kernel
+    def _gather(self, x: ti.types.ndarray(), v: ti.types.ndarray(), p: ti.types.ndarray(), kind: ti.types.ndarray(),
+                cls: ti.types.ndarray(), div_r: ti.types.ndarray()):
+        ps, surf = self.ps, self.surf
+        for i in range(ps.n):
+            k = ps.oid[i]  # layout id: the host arrays are in layout order
+            for d in ti.static(range(2)):
+                x[k, d] = ps.x[i][d]
+                v[k, d] = ps.v[i][d]
+            p[k] = ps.p[i]
+            kind[k] = ps.kind[i]
+            cls[k] = surf.cls[i]
+            div_r[k] = surf.div_r[i]
+
+    def gather(self):
+        """(x, v, p, kind, cls, div_r) of every particle in layout order, in one kernel (a field's to_numpy
+        compiles a kernel of its own)."""
+        n, fp = self.ps.n, self.ps.float_dtype()
+        out = (np.empty((n, 2), fp), np.empty((n, 2), fp), np.empty(n, fp), np.empty(n, np.int32),
+               np.empty(n, np.int32), np.empty(n, fp))
+        if n:
+            self._gather(*out)
+        return out
+
     # ---- stability ------------------------------------------------------------------------------
     @ti.func
     def _pair_in_wall(self, i, j, c: ti.template()):

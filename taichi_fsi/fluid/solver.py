@@ -225,14 +225,10 @@ class FluidSolver:
         """Numpy copies in layout order; "fluid" holds the particles still in the run (the removed
         ones, domain.outflow: remove, are left out)."""
         ps = self.ps
-        inv = ps.ordered()
-        get = lambda f: f.to_numpy()[:ps.n][inv]  # noqa: E731
-        x, p = get(ps.x), get(ps.p)
-        kind = get(ps.kind)
+        x, v, p, kind, cls, div_r = self.query.gather()
         f = np.flatnonzero(kind[:ps.n_fluid] != int(Kind.GONE))
         wl = ps.n_fluid + np.flatnonzero(kind[ps.n_fluid:ps.solid_offset] != int(Kind.GONE))
-        out = {"fluid": {"x": x[f], "v": get(ps.v)[f], "p": p[f], "cls": get(self.surface.cls)[f],
-                         "div_r": get(self.surface.div_r)[f]},
+        out = {"fluid": {"x": x[f], "v": v[f], "p": p[f], "cls": cls[f], "div_r": div_r[f]},
                "wall": {"x": x[wl], "p": p[wl]}}
         if ps.n_solid:
             out["solid_boundary"] = {"p": p[ps.solid_offset:ps.n]}  # fluid pressure on the solid particles
