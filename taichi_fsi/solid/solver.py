@@ -103,12 +103,9 @@ class SolidSolver:
         rho = [s.particle_density(cfg.solid_dx) for s in cfg.solids.values()]
         self.c_p = solid_p_wave_speed(cfg)
         self.c_p_top[None] = self.c_p
-        self.model.from_numpy(np.array([MODELS.index(m.model) for m in mats], np.int32))
-        self.lam.from_numpy(np.array([m.lame_lambda for m in mats], float))
-        self.mu.from_numpy(np.array([m.shear_modulus for m in mats], float))
-        self.rho0.from_numpy(np.array(rho, float))
-        self.c0.from_numpy(np.array([m.sound_speed_at(r) for m, r in zip(mats, rho)], float))
-        self.xi.from_numpy(np.array([s.damping for s in cfg.solids.values()], float))
+        props = np.array([[m.lame_lambda, m.shear_modulus, r, m.sound_speed_at(r), s.damping]
+                          for m, r, s in zip(mats, rho, cfg.solids.values())], self._fp())
+        self._load_bodies(np.array([MODELS.index(m.model) for m in mats], np.int32), props)
         self._rho0_np = np.array(rho, float)
         if hasattr(self, "_block_np"):
             self._mass_np = self._rho0_np[self._block_np] * self.vol
@@ -153,7 +150,7 @@ class SolidSolver:
         them in ``grid``; returns the sorted positions, blocks and clamp flags (numpy)."""
         n = self.n
         x = np.asarray(layout.x, float)
-        self.X0.from_numpy(x)
+        self._load_reference(*self._padded(x, np.zeros(n, np.int32), np.zeros(n, np.int32)))
         self.grid = CellGrid(cfg.domain.min, cfg.domain.max, K.SUPPORT * self.h, n)
         self.grid.build(self.X0, n, "solid particle")
         order = self.grid.order_numpy(n).astype(np.int64)
@@ -161,9 +158,7 @@ class SolidSolver:
         x = x[order]
         blk = np.asarray(layout.block, np.int32)[order]
         clamp = np.asarray(layout.extra["clamped"], np.int32)[order]
-        self.X0.from_numpy(x)
-        self.block.from_numpy(blk)
-        self.clamped.from_numpy(clamp)
+        self._load_reference(*self._padded(x, blk, clamp))
         self.grid.build(self.X0, n, "solid particle")
         self._X0_np, self._block_np, self._clamped_np = x, blk, clamp
         self._mass_np = self._rho0_np[blk] * self.vol  # particle masses (momentum, fluid_force)
@@ -174,11 +169,59 @@ class SolidSolver:
         ghost_of, mirror_of = mirror_partners(cfg, x, blk, clamp)
         mirror_blocks = [i for i, s in enumerate(cfg.solids.values()) if s.clamp_condition == "mirror"]
         elastic = ~((clamp != 0) & np.isin(blk, mirror_blocks))
-        self.ghost_of.from_numpy(ghost_of)
-        self.mirror_of.from_numpy(mirror_of)
-        self.elastic.from_numpy(elastic.astype(np.int32))
+        self._load_partners(*self._padded(ghost_of, mirror_of, elastic))
         self._elastic_np = elastic
         self.has_mirror = bool(mirror_blocks)
+
+    # ---- host arrays into the fields: one kernel per group (a field's from_numpy compiles one of its own) ----
+    def _fp(self):
+        return np.float64 if self.lam.dtype == ti.f64 else np.float32
+
+    def _padded(self, *arrays):
+        """Contiguous copies of per-particle host arrays in the fields' dtypes, zero-padded to the fields'
+        length (floats in the run's precision, integers and flags as i32)."""
+        m, out = self.X0.shape[0], []
+        for a in arrays:
+            a = np.asarray(a)
+            dt = self._fp() if a.dtype.kind == "f" else np.int32
+            p = np.zeros((m,) + a.shape[1:], dt)
+            p[:len(a)] = a
+            out.append(p)
+        return out
+
+    @ti.kernel
+    def _load_bodies(self, model: ti.types.ndarray(), props: ti.types.ndarray()):
+        """Each body's model and (lambda, mu, rho0, c0, damping)."""
+        for b in range(self.lam.shape[0]):
+            self.model[b] = model[b]
+            self.lam[b] = props[b, 0]
+            self.mu[b] = props[b, 1]
+            self.rho0[b] = props[b, 2]
+            self.c0[b] = props[b, 3]
+            self.xi[b] = props[b, 4]
+
+    @ti.kernel
+    def _load_reference(self, x: ti.types.ndarray(), blk: ti.types.ndarray(), clamp: ti.types.ndarray()):
+        for a in range(self.X0.shape[0]):
+            self.X0[a] = ti.Vector([x[a, 0], x[a, 1]])
+            self.block[a] = blk[a]
+            self.clamped[a] = clamp[a]
+
+    @ti.kernel
+    def _load_partners(self, ghost_of: ti.types.ndarray(), mirror_of: ti.types.ndarray(), elastic: ti.types.ndarray()):
+        for a in range(self.X0.shape[0]):
+            self.ghost_of[a] = ghost_of[a]
+            self.mirror_of[a] = mirror_of[a]
+            self.elastic[a] = elastic[a]
+
+    @ti.kernel
+    def _gather(self, u: ti.types.ndarray(), v: ti.types.ndarray(), sigma: ti.types.ndarray()):
+        for a in range(self.u.shape[0]):
+            for d in ti.static(range(2)):
+                u[a, d] = self.u[a][d]
+                v[a, d] = self.v[a][d]
+                for e in ti.static(range(2)):
+                    sigma[a, d, e] = self.sigma[a][d, e]
 
     def _reference_pairs(self, cfg, x):
         """The fixed neighbour lists and corrected gradient weights (``ReferencePairs``)."""
@@ -450,7 +493,10 @@ class SolidSolver:
 
     def snapshot(self) -> dict:
         self._cauchy()
-        return self._parts(self.u.to_numpy(), self.v.to_numpy(), self.sigma.to_numpy())
+        m, fp = self.u.shape[0], self._fp()
+        u, v, sigma = np.empty((m, 2), fp), np.empty((m, 2), fp), np.empty((m, 2, 2), fp)
+        self._gather(u, v, sigma)
+        return self._parts(u, v, sigma)
 
     def _parts(self, u, v, sigma) -> dict:
         """The snapshot dict of host copies of u, v and sigma (first n entries are the particles)."""
