@@ -23,12 +23,16 @@ Pass B (second neighbour loop): classes, normals, the shift and the Taylor-corre
     difference gradient sum_b V (phi_b - phi_a) L_a grad W_ab
 Pass C: move the particles and write the corrected fields.
 
-Neighbour search: the fluid step's cell list was built on the predicted positions r*; shifting
-evaluates distances at r^{n+1}, which differ from r* by dt |u^{n+1} - u^n| / 2 (a small fraction of
-h at CFL <= 0.5), so only pairs at the very edge of the support (W ~ 0) can be missed. This avoids a
-second binning per step; the choice is documented here as METHOD.md asks. Pass A records each fluid
-particle's neighbours inside the support with grad W and r (the particle set's ``pairs``), and pass B
-walks that list instead of the grid.
+Neighbour search: pass A walks the step's pairs, the neighbours the geometry pass found inside the
+support at the predicted positions r* (the particle set's ``pairs``; a row that overflowed its list walks
+the cell grid built on r*), and evaluates each at r^{n+1}, which differs from r* by dt |u^{n+1} - u^n| / 2
+per particle: only a pair that enters the support in the step is missed. That is dt^2 a_max / 2 at most,
+0.071 h and 0.077 h in the most violent steps of the DFSPH case and of the gate (the step's
+``a_max`` after each step of their scenes), so a missed pair sits at q > 1.85, where the cubic spline is under
+9e-4 of W(0). This avoids a second binning and a second walk of the 3x3
+cells per step (on the DFSPH case the pass takes ~0.9 ms instead of ~1.7 ms); the choice is documented
+here as METHOD.md asks. Pass A overwrites each row with its pairs inside the support at r^{n+1}, with
+grad W and r (a row's k-th write never passes its k-th read), and pass B walks that list.
 
 Walls (``shifting.dry_walls``): with ``wall`` (the default) every boundary particle counts in div r, L, the
 normal, dr and the Taylor gradients, also the ones the fluid solver marks *dry* (above the water
@@ -150,7 +154,7 @@ class Shifter:
             if f.kind[i] == Kind.FLUID:
                 acc = PassA(dr=ti.Vector.zero(float, 2), div_r=0.0, M=ti.Matrix.zero(float, 2, 2),
                             gc=ti.Vector.zero(float, 2), nnb=0, cnt=0)
-                f.grid.for_each_neighbor(i, f.xs[i], self._pair_a, acc)
+                f.pairs.for_each(i, f.xs[i], f.grid, self._pair_a, acc)  # the step's pairs at r*, in place
                 f.pairs.close(i, acc.cnt)
                 self.div_r[i] = acc.div_r
                 Lm = inverse_or_identity(acc.M, 0.1)
