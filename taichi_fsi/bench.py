@@ -145,9 +145,13 @@ def row_from_summary(case, opt, prec, dx, s):
 PEER_CASE = "dam_break_dfsph"  # the case the peer codes run beside ours
 
 
-def run_bench(out=None, scenes=None, quick=False, log=print, splishsplash=None):
+def run_bench(out=None, scenes=None, quick=False, log=print, splishsplash=None, pairs=1):
     """Every case's points (results.csv, pareto_<scene>.png, bench.md); with ``splishsplash`` (the path of
-    SPlisHSPlasH's SPHSimulator) its DFSPH run of the DFSPH case too."""
+    SPlisHSPlasH's SPHSimulator) its DFSPH run of the DFSPH case too, and with ``pairs`` > 1 that many
+    pairs of runs, ours (the case's first option set at its first dx) then the peer's, one after the other,
+    so that the ratio's spread on a machine whose speed drifts shows (bench.md, pairs.csv)."""
+    if int(pairs) < 1:
+        raise ValueError(f"--pairs {pairs}: must be at least 1")
     out = Path(out or "renders/bench")
     names = scenes or list(CASES)
     for name in names:
@@ -183,6 +187,15 @@ def run_bench(out=None, scenes=None, quick=False, log=print, splishsplash=None):
             log(f"  ok: its steps {r['step_s']:.2f} s, {r['fluid']} particles")
             rows.append(r)
             write_results(out, rows)
+            ours = next(x for x in rows if x["scene"] == name and x["option_set"] == opts[0] and x["dx"] == dxs[0])
+            pair_rows = [(ours, r)]
+            for k in range(2, int(pairs) + 1):
+                log(f"bench: {name} pair {k} of {pairs}: [{opts[0]}] then SPlisHSPlasH DFSPH ...")
+                a = run_case_point(case, opts[0], dxs[0], end, out / "runs" / f"pair{k}")
+                b = dict(run_splishsplash(splishsplash, cfg, out / "runs" / f"pair{k}" / f"{name}__splishsplash"),
+                         scene=name)
+                pair_rows.append((a, b))
+            write_pairs(out, pair_rows)
     write_table(out, rows)
     for name in {r["scene"] for r in rows}:
         pareto_plot(out, name, [r for r in rows if r["scene"] == name], CASES[name].main_error)
@@ -241,6 +254,37 @@ def write_table(out, rows):
                      f"{r['particle_steps_per_s']:.3g} | {r['compile_s']:.1f} | {r['step_s']:.2f} | "
                      f"{r['step_us_per_particle_sim_s']:.0f} | {r.get('pcg_mean_iters', '') and round(r['pcg_mean_iters'], 1)} | {ratio} |")
     atomic_write_text(Path(out) / "bench.md", "\n".join(lines) + "\n")
+
+
+def pair_ratios(pair_rows):
+    """Ours over the peer's step time per particle and simulated second, for each (ours, peer) pair that
+    ran (status ok)."""
+    return [a["step_us_per_particle_sim_s"] / b["step_us_per_particle_sim_s"] for a, b in pair_rows
+            if a.get("status") == "ok" and b.get("status") == "ok"]
+
+
+def write_pairs(out, pair_rows):
+    """pairs.csv and pairs.md: each pair's two step times and their ratio, with the median and the range."""
+    import statistics
+    from .output import atomic_write_text
+    ratios = pair_ratios(pair_rows)
+    csv_lines = ["pair,ours_status,ours_step_s,ours_steps,peer_step_s,peer_steps,ratio"]
+    md = ["| pair | ours: steps | ours: steps' time [s] | SPlisHSPlasH: steps | SPlisHSPlasH: steps' time [s] | "
+          "x SPlisHSPlasH |", "|---|---|---|---|---|---|"]
+    it = iter(ratios)
+    for k, (a, b) in enumerate(pair_rows, 1):
+        ok = a.get("status") == "ok" and b.get("status") == "ok"
+        q = next(it) if ok else None
+        csv_lines.append(f"{k},{a.get('status')},{a.get('step_s', '')},{a.get('steps', '')},{b.get('step_s', '')},"
+                         f"{b.get('steps', '')},{'' if q is None else f'{q:.4f}'}")
+        md.append(f"| {k} | {a.get('steps', '')} | {a.get('step_s', 0):.2f} | {b.get('steps', '')} | "
+                  f"{b.get('step_s', 0):.2f} | {'' if q is None else f'{q:.2f}'} |")
+    if ratios:
+        md.append(f"\nMedian {statistics.median(ratios):.2f}, range {min(ratios):.2f}-{max(ratios):.2f} over "
+                  f"{len(ratios)} pair(s) run one after the other.")
+    atomic_write_text(Path(out) / "pairs.csv", "\n".join(csv_lines) + "\n")
+    atomic_write_text(Path(out) / "pairs.md", "\n".join(md) + "\n")
+    return ratios
 
 
 def write_results(out, rows):

@@ -205,7 +205,7 @@ def cmd_bench(args):
         return 0
     try:
         rows = run_bench(out=args.out, scenes=args.scene or None, quick=args.quick,
-                         log=lambda m: print(m, file=sys.stderr), splishsplash=args.splishsplash)
+                         log=lambda m: print(m, file=sys.stderr), splishsplash=args.splishsplash, pairs=args.pairs)
     except (ValueError, FileNotFoundError, RuntimeError) as e:
         print(f"taichi-fsi: bench: {e}", file=sys.stderr)
         return 2
@@ -301,6 +301,9 @@ def build_parser():
                    help="time per kernel of a short run of the DFSPH case and the gate: profile_<scene>.md")
     p.add_argument("--splishsplash", default=None, metavar="PATH",
                    help="SPlisHSPlasH's SPHSimulator: run its DFSPH on the DFSPH case beside ours")
+    p.add_argument("--pairs", type=int, default=1, metavar="N",
+                   help="with --splishsplash: N pairs of DFSPH-case runs, ours then SPlisHSPlasH's, one after the "
+                        "other (pairs.md: each ratio, the median and the range)")
     p.set_defaults(fn=cmd_bench)
     p = sub.add_parser("validate", help="every benchmark scene against its references and bounds "
                                          "(validation.md, validation.json, figures)")

@@ -82,3 +82,21 @@ def test_the_peer_is_given_absolute_paths_from_a_relative_bench_folder(tmp_path,
     monkeypatch.chdir(work)
     row = peers.run_splishsplash(exe, cfg, Path("renders") / "peer")
     assert row["fluid"] == 10 and row["steps"] == 5 and row["step_s"] == pytest.approx(0.005)
+
+
+def test_the_pairs_table_gives_each_ratio_its_median_and_range_and_skips_a_failed_run(tmp_path):
+    def ours(us, status="ok"):
+        return {"status": status, "step_s": us / 1000.0, "steps": 465, "step_us_per_particle_sim_s": us}
+
+    def peer(us):
+        return {"status": "ok", "step_s": us / 2000.0, "steps": 217, "step_us_per_particle_sim_s": us}
+    pairs = [(ours(2000.0), peer(1000.0)), (ours(2400.0), peer(1000.0)), (ours(1800.0), peer(1200.0)),
+             (ours(9999.0, "unstable"), peer(1000.0))]
+    ratios = bench.write_pairs(tmp_path, pairs)
+    assert ratios == pytest.approx([2.0, 2.4, 1.5])
+    md = (tmp_path / "pairs.md").read_text()
+    assert "Median 2.00, range 1.50-2.40 over 3 pair(s)" in md
+    csv_rows = (tmp_path / "pairs.csv").read_text().splitlines()
+    assert csv_rows[4].startswith("4,unstable,") and csv_rows[4].endswith(",")  # no ratio for the failed pair
+    with pytest.raises(ValueError, match="--pairs 0"):
+        bench.run_bench(out=tmp_path, scenes=["dam_break_dfsph"], pairs=0, log=lambda m: None)
