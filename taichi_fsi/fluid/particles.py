@@ -36,6 +36,7 @@ from enum import IntEnum
 
 import numpy as np
 import taichi as ti
+from taichi.lang.util import to_numpy_type
 
 from ..dispatch import light
 from ..neighbors import CellGrid, DomainError, PairList
@@ -146,15 +147,11 @@ class ParticleSet:
             if b.initial_pressure == "hydrostatic":
                 gp[:fl.n][fl.block == i] = self.rho * np.asarray(cfg.gravity, float)
         m = self.x.shape[0]
-        fp = self.float_dtype()
+        fp = to_numpy_type(self.p.dtype)  # the run's precision
         flt = lambda a: np.ascontiguousarray(pad(a, m), fp)  # noqa: E731
         i32 = lambda a: np.ascontiguousarray(pad(a, m), np.int32)  # noqa: E731
         self._load(flt(x), flt(vb), flt(p), i32(kind), i32(np.arange(self.n)), i32(blk),
                    i32(kind != int(Kind.FLUID)), flt(gp))
-
-    def float_dtype(self):
-        """The numpy dtype of the run's float fields (f64 or f32, as taichi_fsi.init chose)."""
-        return np.float64 if self.p.dtype == ti.f64 else np.float32
 
     @ti.kernel
     def _load(self, x: ti.types.ndarray(), vb: ti.types.ndarray(), p: ti.types.ndarray(), kind: ti.types.ndarray(),

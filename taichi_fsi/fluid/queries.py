@@ -5,6 +5,7 @@ particle set; only ``water_level`` reads positions back (a few gauges).
 """
 import numpy as np
 import taichi as ti
+from taichi.lang.util import to_numpy_type
 
 from ..config import PRESSURE_PROBE_METHODS
 from ..sph_kernel import SUPPORT, w
@@ -115,7 +116,7 @@ class FluidQueries:
     def gather(self):
         """(x, v, p, kind, cls, div_r) of every particle in layout order, in one kernel (a field's to_numpy
         compiles a kernel of its own)."""
-        n, fp = self.ps.n, self.ps.float_dtype()
+        n, fp = self.ps.n, to_numpy_type(self.ps.p.dtype)
         out = (np.empty((n, 2), fp), np.empty((n, 2), fp), np.empty(n, fp), np.empty(n, np.int32),
                np.empty(n, np.int32), np.empty(n, fp))
         if n:

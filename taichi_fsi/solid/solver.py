@@ -27,6 +27,7 @@ The fluid solver and its coupling read the fields ``n``, ``X0``, ``u``, ``v``, `
 """
 import numpy as np
 import taichi as ti
+from taichi.lang.util import to_numpy_type
 
 from .. import sph_kernel as K
 from ..config import SceneConfig
@@ -104,7 +105,7 @@ class SolidSolver:
         self.c_p = solid_p_wave_speed(cfg)
         self.c_p_top[None] = self.c_p
         props = np.array([[m.lame_lambda, m.shear_modulus, r, m.sound_speed_at(r), s.damping]
-                          for m, r, s in zip(mats, rho, cfg.solids.values())], self._fp())
+                          for m, r, s in zip(mats, rho, cfg.solids.values())], to_numpy_type(self.lam.dtype))
         self._load_bodies(np.array([MODELS.index(m.model) for m in mats], np.int32), props)
         self._rho0_np = np.array(rho, float)
         if hasattr(self, "_block_np"):
@@ -174,16 +175,13 @@ class SolidSolver:
         self.has_mirror = bool(mirror_blocks)
 
     # ---- host arrays into the fields: one kernel per group (a field's from_numpy compiles one of its own) ----
-    def _fp(self):
-        return np.float64 if self.lam.dtype == ti.f64 else np.float32
-
     def _padded(self, *arrays):
         """Contiguous copies of per-particle host arrays in the fields' dtypes, zero-padded to the fields'
         length (floats in the run's precision, integers and flags as i32)."""
         m, out = self.X0.shape[0], []
         for a in arrays:
             a = np.asarray(a)
-            dt = self._fp() if a.dtype.kind == "f" else np.int32
+            dt = to_numpy_type(self.lam.dtype) if a.dtype.kind == "f" else np.int32
             p = np.zeros((m,) + a.shape[1:], dt)
             p[:len(a)] = a
             out.append(p)
@@ -493,7 +491,7 @@ class SolidSolver:
 
     def snapshot(self) -> dict:
         self._cauchy()
-        m, fp = self.u.shape[0], self._fp()
+        m, fp = self.u.shape[0], to_numpy_type(self.lam.dtype)
         u, v, sigma = np.empty((m, 2), fp), np.empty((m, 2), fp), np.empty((m, 2, 2), fp)
         self._gather(u, v, sigma)
         return self._parts(u, v, sigma)
