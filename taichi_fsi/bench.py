@@ -256,25 +256,19 @@ def write_table(out, rows):
     atomic_write_text(Path(out) / "bench.md", "\n".join(lines) + "\n")
 
 
-def pair_ratios(pair_rows):
-    """Ours over the peer's step time per particle and simulated second, for each (ours, peer) pair that
-    ran (status ok)."""
-    return [a["step_us_per_particle_sim_s"] / b["step_us_per_particle_sim_s"] for a, b in pair_rows
-            if a.get("status") == "ok" and b.get("status") == "ok"]
-
-
 def write_pairs(out, pair_rows):
     """pairs.csv and pairs.md: each pair's two step times and their ratio, with the median and the range."""
     import statistics
     from .output import atomic_write_text
-    ratios = pair_ratios(pair_rows)
     csv_lines = ["pair,ours_status,ours_step_s,ours_steps,peer_step_s,peer_steps,ratio"]
     md = ["| pair | ours: steps | ours: steps' time [s] | SPlisHSPlasH: steps | SPlisHSPlasH: steps' time [s] | "
           "x SPlisHSPlasH |", "|---|---|---|---|---|---|"]
-    it = iter(ratios)
+    ratios = []
     for k, (a, b) in enumerate(pair_rows, 1):
-        ok = a.get("status") == "ok" and b.get("status") == "ok"
-        q = next(it) if ok else None
+        q = None  # ours over the peer's time per particle and simulated second, where both ran
+        if a.get("status") == "ok" and b.get("status") == "ok":
+            q = a["step_us_per_particle_sim_s"] / b["step_us_per_particle_sim_s"]
+            ratios.append(q)
         csv_lines.append(f"{k},{a.get('status')},{a.get('step_s', '')},{a.get('steps', '')},{b.get('step_s', '')},"
                          f"{b.get('steps', '')},{'' if q is None else f'{q:.4f}'}")
         md.append(f"| {k} | {a.get('steps', '')} | {a.get('step_s', 0):.2f} | {b.get('steps', '')} | "

@@ -26,12 +26,11 @@ Pass C: move the particles and write the corrected fields.
 Neighbour search: pass A walks the step's pairs, the neighbours the geometry pass found inside the
 support at the predicted positions r* (the particle set's ``pairs``; a row that overflowed its list walks
 the cell grid built on r*), and evaluates each at r^{n+1}, which differs from r* by dt |u^{n+1} - u^n| / 2
-per particle: only a pair that enters the support in the step is missed. That is dt^2 a_max / 2 at most,
-0.071 h and 0.077 h in the most violent steps of the DFSPH case and of the gate (the step's
-``a_max`` after each step of their scenes), so a missed pair sits at q > 1.85, where the cubic spline is under
-9e-4 of W(0). This avoids a second binning and a second walk of the 3x3
-cells per step (on the DFSPH case the pass takes ~0.9 ms instead of ~1.7 ms); the choice is documented
-here as METHOD.md asks. Pass A overwrites each row with its pairs inside the support at r^{n+1}, with
+per particle: only a pair that enters the support in the step is missed. A particle moves at most
+dt^2 a_max / 2 between the two: 0.071 h and 0.077 h in the most violent steps of the DFSPH case and of the
+gate, so a missed pair sits at q > 1.85, where the cubic spline is under 9e-4 of W(0). This avoids a second
+binning and a second walk of the 3x3 cells per step (on the DFSPH case the pass takes ~0.9 ms instead of
+~1.7 ms); the choice is documented here as METHOD.md asks. Pass A overwrites each row with its pairs inside the support at r^{n+1}, with
 grad W and r (a row's k-th write never passes its k-th read), and pass B walks that list.
 
 Walls (``shifting.dry_walls``): with ``wall`` (the default) every boundary particle counts in div r, L, the

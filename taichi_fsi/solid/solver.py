@@ -151,7 +151,7 @@ class SolidSolver:
         them in ``grid``; returns the sorted positions, blocks and clamp flags (numpy)."""
         n = self.n
         x = np.asarray(layout.x, float)
-        self._load_reference(*self._padded(x, np.zeros(n, np.int32), np.zeros(n, np.int32)))
+        self._load_reference(*self._host(x, np.zeros(n, np.int32), np.zeros(n, np.int32)))
         self.grid = CellGrid(cfg.domain.min, cfg.domain.max, K.SUPPORT * self.h, n)
         self.grid.build(self.X0, n, "solid particle")
         order = self.grid.order_numpy(n).astype(np.int64)
@@ -159,7 +159,7 @@ class SolidSolver:
         x = x[order]
         blk = np.asarray(layout.block, np.int32)[order]
         clamp = np.asarray(layout.extra["clamped"], np.int32)[order]
-        self._load_reference(*self._padded(x, blk, clamp))
+        self._load_reference(*self._host(x, blk, clamp))
         self.grid.build(self.X0, n, "solid particle")
         self._X0_np, self._block_np, self._clamped_np = x, blk, clamp
         self._mass_np = self._rho0_np[blk] * self.vol  # particle masses (momentum, fluid_force)
@@ -170,22 +170,16 @@ class SolidSolver:
         ghost_of, mirror_of = mirror_partners(cfg, x, blk, clamp)
         mirror_blocks = [i for i, s in enumerate(cfg.solids.values()) if s.clamp_condition == "mirror"]
         elastic = ~((clamp != 0) & np.isin(blk, mirror_blocks))
-        self._load_partners(*self._padded(ghost_of, mirror_of, elastic))
+        self._load_partners(*self._host(ghost_of, mirror_of, elastic))
         self._elastic_np = elastic
         self.has_mirror = bool(mirror_blocks)
 
     # ---- host arrays into the fields: one kernel per group (a field's from_numpy compiles one of its own) ----
-    def _padded(self, *arrays):
-        """Contiguous copies of per-particle host arrays in the fields' dtypes, zero-padded to the fields'
-        length (floats in the run's precision, integers and flags as i32)."""
-        m, out = self.X0.shape[0], []
-        for a in arrays:
-            a = np.asarray(a)
-            dt = to_numpy_type(self.lam.dtype) if a.dtype.kind == "f" else np.int32
-            p = np.zeros((m,) + a.shape[1:], dt)
-            p[:len(a)] = a
-            out.append(p)
-        return out
+    def _host(self, *arrays):
+        """Contiguous copies of per-particle host arrays (n rows, as the fields) in the fields' dtypes: floats
+        in the run's precision, integers and flags as i32."""
+        fp = to_numpy_type(self.lam.dtype)
+        return [np.ascontiguousarray(a, fp if np.asarray(a).dtype.kind == "f" else np.int32) for a in arrays]
 
     @ti.kernel
     def _load_bodies(self, model: ti.types.ndarray(), props: ti.types.ndarray()):
