@@ -4,7 +4,7 @@ name: dam_break
 benchmark: dam_break
 domain: {min: [-0.03, -0.03], max: [0.614, 2.5]}   # room above the tank for the run-up jet's spray
 resolution: {dx: 0.0032444, playground_dx: 0.0097}          # a / 45: 45 x 90 fluid particles (the front against the MPS run: docs/METHOD.md 7.5)
-time: {end: 0.6, cfl: 0.25}           # front at the far wall at t sqrt(2g/a) = 3.1 (0.27 s), then the run-up jet
+time: {end: 0.6}           # front at the far wall at t sqrt(2g/a) = 3.1 (0.27 s), then the run-up jet
 fluids:
   water:
     shape: {box: {min: [0.0, 0.0], max: [0.146, 0.292]}}
@@ -16,7 +16,6 @@ walls:
     open_top: true
 fluid_solver:
   pcg: {tol: 1.0e-4}
-  free_surface: {blend: row}          # Skillen's row blend (docs/METHOD.md 7.3)
 probes:
   front: {kind: fluid_front, body: water}
   p_wall: {kind: pressure, at: [0.579, 0.01]}

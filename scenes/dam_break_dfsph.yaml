@@ -4,7 +4,7 @@
 name: dam_break_dfsph
 domain: {min: [-0.1, -0.1], max: [4.1, 4.1]}
 resolution: {dx: 0.02, playground_dx: 0.03}
-time: {end: 0.5, cfl: 0.25}
+time: {end: 0.5}
 fluids:
   water:
     shape: {box: {min: [0.0, 0.0], max: [1.48, 1.48]}}
@@ -16,7 +16,6 @@ walls:
     open_top: false
 fluid_solver:
   pcg: {tol: 1.0e-4}
-  free_surface: {blend: row}          # as scenes/dam_break.yaml
 probes:
   front: {kind: fluid_front, body: water}
 output: {every: 0.02, frames: false, video: false}

@@ -5,7 +5,7 @@ name: dam_break_elastic_gate
 benchmark: elastic_gate
 domain: {min: [-0.02, -0.02], max: [0.82, 0.60]}   # room above the tank for the spray
 resolution: {dx: 0.002, solid_dx: 0.00125, playground_dx: 0.005, playground_solid_dx: 0.0025}   # the gate 4 particles thick (docs/METHOD.md 7.6)
-time: {end: 0.4, cfl: 0.2}
+time: {end: 0.4}
 gravity: [0.0, -9.81]
 fluids:
   water: {shape: {box: {min: [0.0, 0.0], max: [0.1, 0.14]}}, density: 1000, dynamic_viscosity: 1.0e-3}
@@ -19,8 +19,6 @@ solids:
     material: {density: 1100, youngs_modulus: 12.0e6, poisson: 0.4}   # the particles carry the box's full mass
 fluid_solver:
   pcg: {tol: 1.0e-4}
-  free_surface: {blend: row}          # Skillen's row blend (docs/METHOD.md 7.3)
-coupling: {ppe_solid: mobile, relaxation: 1.0}   # added mass in the solve, load unrelaxed (docs/METHOD.md 7.7)
 probes:
   gate_tip: {kind: solid_point, body: gate, at: [0.105, 0.0]}   # the free end's downstream corner
 output:

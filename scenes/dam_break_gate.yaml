@@ -8,7 +8,7 @@ name: dam_break_gate
 benchmark: dam_break
 domain: {min: [-0.03, -0.03], max: [0.614, 2.5]}   # room above the tank for the run-up jet's spray
 resolution: {dx: 0.0048667}          # a / 30: 30 x 60 fluid particles
-time: {end: 0.6, cfl: 0.25}           # front at the far wall at t sqrt(2g/a) = 3.1 (0.27 s), then the run-up jet
+time: {end: 0.6}           # front at the far wall at t sqrt(2g/a) = 3.1 (0.27 s), then the run-up jet
 fluids:
   water:
     shape: {box: {min: [0.0, 0.0], max: [0.146, 0.292]}}
@@ -26,7 +26,6 @@ walls:
         velocity: [[0.0, 0.14630], [0.0, 0.84797], [0.0, 1.50687], [0.0, 2.12300], [0.0, 2.69636], [0.0, 3.22696], [0.0, 3.71479], [0.0, 4.15985], [0.0, 4.56215], [0.0, 4.92168], [0.0, 5.23844], [0.0, 5.51243], [0.0, 5.74366], [0.0, 5.93212], [0.0, 6.07781], [0.0, 6.18073], [0.0, 6.24089], [0.0, 6.25828], [0.0, 6.23291], [0.0, 6.16476], [0.0, 6.05385], [0.0, 0.00000]]
 fluid_solver:
   pcg: {tol: 1.0e-4}
-  free_surface: {blend: row}          # Skillen's row blend (docs/METHOD.md 7.3)
 probes:
   front: {kind: fluid_front, body: water}
   p_wall: {kind: pressure, at: [0.579, 0.01]}

@@ -4,7 +4,7 @@ name: dam_break_lobovsky
 benchmark: dam_break_lobovsky
 domain: {min: [-0.05, -0.05], max: [1.66, 1.25]}
 resolution: {dx: 0.0066667, playground_dx: 0.015}          # H / 45: 90 x 45 fluid particles (impact and noise: docs/METHOD.md 7.5)
-time: {end: 1.1, cfl: 0.25}          # t sqrt(g/H) up to 6.3
+time: {end: 1.1}          # t sqrt(g/H) up to 6.3
 fluids:
   water:
     shape: {box: {min: [0.0, 0.0], max: [0.6, 0.3]}}

@@ -7,7 +7,7 @@ name: dam_break_lobovsky_gate
 benchmark: dam_break_lobovsky
 domain: {min: [-0.05, -0.05], max: [1.66, 1.25]}
 resolution: {dx: 0.01}               # H / 30: 60 x 30 fluid particles
-time: {end: 1.1, cfl: 0.25}          # t sqrt(g/H) up to 6.3
+time: {end: 1.1}          # t sqrt(g/H) up to 6.3
 fluids:
   water:
     shape: {box: {min: [0.0, 0.0], max: [0.6, 0.3]}}

@@ -6,7 +6,7 @@ name: elastic_baffle
 benchmark: elastic_baffle
 domain: {min: [-0.02, -0.03], max: [0.604, 0.604]}
 resolution: {dx: 0.003, solid_dx: 0.0015, playground_dx: 0.006, playground_solid_dx: 0.003}   # the obstacle 8 particles thick (docs/METHOD.md 7.6)
-time: {end: 0.5, cfl: 0.2}
+time: {end: 0.5}
 gravity: [0.0, -9.81]
 fluids:
   water: {shape: {box: {min: [0.0, 0.0], max: [0.146, 0.292]}}, density: 1000, dynamic_viscosity: 1.0e-3}

@@ -4,7 +4,7 @@ name: hydrostatic
 benchmark: hydrostatic
 domain: {min: [-0.1, -0.1], max: [0.6, 0.5]}
 resolution: {dx: 0.01, playground_dx: 0.025}               # 50 x 30 fluid particles
-time: {end: 2.0, cfl: 0.2}
+time: {end: 2.0}
 fluids:
   water:
     shape: {box: {min: [0.0, 0.0], max: [0.5, 0.3]}}

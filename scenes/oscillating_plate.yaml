@@ -5,7 +5,7 @@ name: oscillating_plate
 benchmark: oscillating_plate
 domain: {min: [-0.05, -0.06], max: [0.3, 0.06]}   # frames: the plate swings by +-23 mm
 resolution: {dx: 0.002, playground_dx: 0.004}            # 10 particles through the thickness
-time: {end: 1.0, cfl: 0.2}
+time: {end: 1.0}
 gravity: [0.0, 0.0]
 solids:
   plate:

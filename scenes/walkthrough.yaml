@@ -1,7 +1,7 @@
 # Your first scene: a water column collapses in a small closed tank and hits an elastic post.
 # README "Write a scene of your own" goes through it line by line.
 name: walkthrough
-domain: {min: [-0.05, -0.05], max: [0.45, 0.45]}   # particles that leave it stop the run
+domain: {min: [-0.05, -0.05], max: [0.45, 0.45]}   # fluid that leaves it is removed and counted
 resolution: {dx: 0.005, solid_dx: 0.0025, playground_dx: 0.01}           # water spacing; the post's, finer (4 particles through it)
 time: {end: 0.5}
 gravity: [0.0, -9.81]

@@ -16,17 +16,12 @@ The solid particles also live in the fluid's particle set, as ``Kind.SOLID`` bou
    continuity, eq. [46]). Solid-solid pairs are left out: they cancel in a body's net force but would
    load the wet surface layer against the dry interior, whose particles carry no pressure.
 
-Added mass. The staggered scheme is unstable for a light body: the PPE answers the solid's velocity
-with a pressure impulse of the water's added mass m_a, so a body with m_a / m_s > 2 (the rubber gate:
-~5) overshoots by that factor every step. Two remedies, ``coupling.ppe_solid``:
-
-* ``prescribed`` (METHOD.md 5): the solid is a wall at its step-start velocity, and the load is
-  under-relaxed in time, ``f_fluid = omega a_new + (1 - omega) f_fluid`` (``coupling.relaxation``; a
-  one-mode model is stable for omega < 4 / (2 + m_a/m_s)); unit gain at steady state, a lag of
-  ~ dt_F / omega;
-* ``mobile`` (:class:`MobileSolid`): each wetted solid particle also moves, inside the PPE, with the
-  pressure's change over the step as a free particle of its own mass, so the added mass is in the
-  solve and the load can go unrelaxed.
+Added mass. With the solid a wall at its step-start velocity (METHOD.md 5) the staggered scheme is
+unstable for a light body: the PPE answers the solid's velocity with a pressure impulse of the water's
+added mass m_a, so a body with m_a / m_s > 2 (the rubber gate: ~5) overshoots by that factor every step.
+So each wetted solid particle also moves, inside the PPE, with the pressure's change over the step as a
+free particle of its own mass (:class:`MobileSolid`): the added mass is in the solve and the load goes
+unrelaxed (docs/METHOD.md 7.7).
 
 :meth:`Coupling.exchange` returns the net forces fluid -> solids and solids -> fluid from the same
 pressures (the momentum-exchange check).
@@ -40,14 +35,14 @@ from .sph_kernel import SUPPORT, grad_w
 
 @ti.data_oriented
 class MobileSolid:
-    """``coupling.ppe_solid: mobile``. The pressure being solved also moves each wetted solid particle s,
+    """The pressure being solved also moves each wetted solid particle s,
     dv_s = -(dt/rho_s) sum_k V_k (p_k - p_k_old) grad W_sk (its fluid neighbours' half of the eq. [47]
     load, the change over the step), and the fluid rows see that motion in their divergence: row i gains
     B_i = -(rho/rho_s) sum_s V_s grad W_is . (sum_k V_k p_k grad W_sk). With equal fluid volumes B is
     symmetric and x.Bx = (rho/rho_s) sum_s (V_s/V) |sum_k V x_k grad W_sk|^2 >= 0, so A + B stays SPD.
-    The change, not the pressure itself: at rest p = p_old and the static load is the prescribed one
-    (with B p alone a solid held still by its elastic forces would be taken to recede under the water's
-    pressure every step). Owns ``gs``: sum_k V_k dn_k grad W_sk at each solid particle."""
+    The change, not the pressure itself: at rest p = p_old and the static load is that of a wall at its
+    step-start velocity (with B p alone a solid held still by its elastic forces would be taken to recede
+    under the water's pressure every step). Owns ``gs``: sum_k V_k dn_k grad W_sk at each solid particle."""
 
     def __init__(self, fluid):
         self.ps, self.surf, self.ppe = fluid.ps, fluid.surface, fluid.ppe
@@ -115,11 +110,10 @@ class Coupling:
     """Solid particles synced into the fluid set, the eq. [47] load, the momentum-exchange check."""
 
     def __init__(self, cfg, fluid, solid):
-        self.omega = float(cfg.coupling.relaxation)
         self.ps, self.surf, self.s = fluid.ps, fluid.surface, solid
         self.offset = int(fluid.ps.solid_offset)
         self.net = ti.Vector.field(2, float, 2)  # 0: fluid -> solid, 1: solid -> fluid
-        self.mobile = MobileSolid(fluid) if cfg.coupling.ppe_solid == "mobile" else None
+        self.mobile = MobileSolid(fluid)
         fluid.couple(self)
 
     @ti.kernel
@@ -147,7 +141,7 @@ class Coupling:
 
     @ti.kernel
     def load(self):
-        """Pressure acceleration on every solid particle, into solid.f_fluid (eq. [47], relaxed)."""
+        """Pressure acceleration on every solid particle, into solid.f_fluid (eq. [47])."""
         ps, s = self.ps, self.s
         for i in range(ps.n):
             if ps.kind[i] == Kind.SOLID:
@@ -158,7 +152,7 @@ class Coupling:
                 a = -acc / s.rho0[s.block[k]]
                 if s.clamped[k]:
                     a = ti.Vector.zero(float, 2)
-                s.f_fluid[k] = self.omega * a + (1.0 - self.omega) * s.f_fluid[k]
+                s.f_fluid[k] = a
 
     @ti.kernel
     def _exchange(self):

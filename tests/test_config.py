@@ -68,13 +68,23 @@ GATE = SCENES / "dam_break_elastic_gate.yaml"
 @pytest.mark.parametrize("override", [
     "fluid_solver.kernel_correction=true", "fluid_solver.pcg.warm_start=true",
     "fluid_solver.free_surface.ghost_extension=true", "fluid_solver.dry_boundary=dirichlet",
-    "fluid_solver.gradient_kappa=1.0", "coupling.pressure_load=eq47", "coupling.load_neighbours=fluid",
+    "fluid_solver.gradient_kappa=1.0",
     "solids.gate.mass=shape", "probes.gate_tip.extrapolate=true", "solid_solver.kernel_correction=true",
+    "fluid_solver.free_surface.blend=row",
 ])
 def test_a_removed_key_is_an_unknown_key_naming_it(override):
     key = override.split("=")[0]
     msg = _err([override], GATE)
     assert msg.startswith(f"{key}: unknown key"), msg
+
+
+@pytest.mark.parametrize("override", [
+    "coupling.ppe_solid=prescribed", "coupling.relaxation=0.1", "coupling.pressure_load=eq47",
+    "coupling.load_neighbours=fluid",
+])
+def test_a_key_of_the_removed_coupling_section_is_an_unknown_key_naming_the_section(override):
+    msg = _err([override], GATE)
+    assert msg.startswith("coupling: unknown key"), msg
 
 
 @pytest.mark.parametrize("override", [

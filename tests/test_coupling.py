@@ -105,38 +105,25 @@ def test_a_fluid_force_probe_reads_the_hydrostatic_thrust_on_a_stiff_dam():
     assert pr["load_fx"][0] == 0.0  # sampled before the first solve: no load yet
 
 
-def _light_plate(ppe_solid, end):
-    """A light soft plate (300 kg/m^3, 2 MPa) with water 0.08 m deep on its left, the load unrelaxed
-    (coupling.relaxation 1): the water's added mass is several times the plate's."""
+def _light_plate(end):
+    """A light soft plate (300 kg/m^3, 2 MPa) with water 0.08 m deep on its left: the water's added mass is
+    several times the plate's."""
     depth = 0.08
     return _tank_with_plate(E=2.0e6, depth=depth, height=0.1, end=end, solid_dx=DX / 2, rho_s=300.0,
                             fluids={"left": {"shape": {"box": {"min": [0.0, 0.0], "max": [0.108, depth]}}}},
-                            probes={"load": {"kind": "fluid_force", "body": "plate"}},
-                            coupling={"ppe_solid": ppe_solid, "relaxation": 1.0})
+                            probes={"load": {"kind": "fluid_force", "body": "plate"}})
 
 
-def test_a_light_plate_under_an_unrelaxed_load_blows_up_with_a_prescribed_solid_and_holds_with_a_mobile_one():
-    """coupling.ppe_solid. Prescribed (the solid a moving wall at its step-start velocity): the water's
-    added mass answers the plate's motion one step late, so the explicit load overshoots: it flips sign
-    and grows 2-5 times at each of the first steps (22, -47, 247, -848, 4096 N/m), and the run stops
-    with runaway energy (kinetic + elastic over energy_growth times the start's) within 0.01 s (step 26,
-    t = 0.0075 s): the reason for coupling.relaxation. Mobile (the wetted solid particles move by the pressure being
-    solved): it runs, and the water's thrust on the plate averages rho g d^2 / 2 (measured 29.3 N/m over
-    0.04-0.1 s, the plate swinging about its static deflection; prescribed with relaxation 0.1: 30.2).
-    The same run checks that the mobile operator stays symmetric and positive on random vectors over the
-    unknowns (its solid term couples two fluid rows through a solid particle: a one-sided or mis-signed
-    term shows here)."""
-    sim = _light_plate("prescribed", 0.05)
-    sim.run()
-    assert sim.status == "unstable"
-    runaway = sim.message.startswith("runaway energy: kinetic + elastic") or (
-        sim.message.startswith("solid particle") and "above the P-wave speed" in sim.message)
-    assert runaway, sim.message
-    assert sim.t < 0.01, sim.message
-    fx = sim.probes()["load_fx"][1:6]  # the first five steps' loads ([0]: t = 0, no solve yet)
-    assert np.all(fx[1:] * fx[:-1] < 0), fx  # the added-mass overshoot: the sign flips every step
-    assert np.all(np.abs(fx[1:]) > 1.5 * np.abs(fx[:-1])), fx  # and it grows
-    sim = _light_plate("mobile", 0.1)
+def test_a_light_plate_under_the_unrelaxed_load_holds_and_carries_the_water_s_thrust():
+    """The mobile solid (the wetted solid particles move by the pressure being solved, so the water's
+    added mass is in the solve): with the added mass several times the plate's, the unrelaxed load runs, and
+    the water's thrust on the plate averages rho g d^2 / 2 within 10 % over 0.04-0.1 s (measured
+    29.3 N/m against 31.4, the plate swinging about its static deflection). A wall at its step-start velocity
+    (METHOD.md 5's coupling) overshoots by the added mass every step instead: the gate went unstable at
+    step 6 (docs/METHOD.md 7.7). The same run checks that the mobile operator stays symmetric and positive
+    on random vectors over the unknowns (its solid term couples two fluid rows through a solid particle: a
+    one-sided or mis-signed term shows here)."""
+    sim = _light_plate(0.1)
     sim.run()
     assert sim.status == "ok", sim.message
     pr = sim.probes()

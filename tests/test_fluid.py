@@ -461,7 +461,7 @@ def test_a_wall_extrapolated_pressure_probe_is_exact_for_hydrostatic_water(scene
     np.testing.assert_allclose(p, exact, rtol=1e-9)
 
 
-def _pressure_under_a_sinking_surface_particle(blend):
+def _pressure_under_a_sinking_surface_particle():
     """A 16 x 16 column of still water in a tank; one top-row particle is moved down in steps of
     0.02 dx so that its div r crosses the free-surface threshold (1.4 between 0.16 and 0.18 dx).
     Returns (div r of the moved particle, pressure of the particle under it) per position, from one
@@ -470,8 +470,7 @@ def _pressure_under_a_sinking_surface_particle(blend):
     cfg = _box_scene(n, h_factor=1.2, gravity=(0.0, -9.81), walls=True, extra={
         "fluids": {"w": {"shape": {"box": {"min": [0, 0], "max": [1, 1]}}, "initial_pressure": "zero",
                          "dynamic_viscosity": 0.0}},
-        "fluid_solver": {"pcg": {"tol": 1e-12, "max_iter": 5000, "preconditioner": "jacobi"},
-                         "free_surface": {"blend": blend}}})
+        "fluid_solver": {"pcg": {"tol": 1e-12, "max_iter": 5000, "preconditioner": "jacobi"}}})
     fs = _solver(cfg)
     oid0 = fs.ps.oid.to_numpy()
     x_by_id = np.empty_like(fs.ps.x.to_numpy())
@@ -502,23 +501,19 @@ def _pressure_under_a_sinking_surface_particle(blend):
     return np.array(out)
 
 
-@pytest.mark.parametrize("blend", ["row", "scale"])
-def test_the_row_blend_is_continuous_where_a_particle_crosses_the_surface_threshold(blend):
-    """With the row blend (Skillen's alpha * Poisson row + (1 - alpha) * (P = 0 row)) the pressure
-    under a particle changes smoothly as its div r crosses 1.4; scaling the solved pressure instead
-    (blend: scale) jumps there (measured: 426 -> 486 Pa, 14 %, against steps of ~5 Pa), and that
-    jump, flipping back and forth, was the still tank's remaining pressure noise."""
-    res = _pressure_under_a_sinking_surface_particle(blend)
+def test_the_row_blend_is_continuous_where_a_particle_crosses_the_surface_threshold():
+    """With the row blend (Skillen's alpha * Poisson row + (1 - alpha) * (P = P_surf row)) the pressure
+    under a particle changes smoothly as its div r crosses 1.4: the step at the crossing is no larger than
+    twice the largest of the other steps. Scaling the solved pressure by alpha after the solve instead
+    jumps there (426 -> 486 Pa, 14 %, against steps of ~5 Pa; docs/METHOD.md 7.3)."""
+    res = _pressure_under_a_sinking_surface_particle()
     div_r, p = res[:, 0], res[:, 1]
     assert div_r[0] < 1.4 < div_r[-1], div_r  # the scan crosses the threshold
     k = int(np.argmax(div_r >= 1.4))
     steps = np.abs(np.diff(p))
     jump = steps[k - 1]
     others = np.delete(steps, k - 1)
-    if blend == "row":
-        assert jump < 2.0 * np.max(others), (jump, others)
-    else:
-        assert jump > 5.0 * np.max(others), (jump, others)
+    assert jump < 2.0 * np.max(others), (jump, others)
 
 
 def test_a_water_level_gauge_reads_the_column_under_it_not_the_spray_above_it():

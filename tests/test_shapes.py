@@ -180,7 +180,7 @@ def _slope_scene(method):
     probes = {f"p{i}{j}": {"kind": "pressure", "at": [x, SLOPE * x + o * DX]}
               for i, x in enumerate(XS) for j, o in enumerate(OFFSETS)}
     raw = {"name": "slope", "domain": {"min": [-0.1, -0.1], "max": [0.5, 0.35]}, "resolution": {"dx": DX},
-           "time": {"end": 0.36},  # 298 steps
+           "time": {"end": 0.36},  # 238 steps
            "fluids": {"water": {"shape": {"polygon": {"points": [[0, 0], [L, SLOPE * L], [L, H], [0, H]]}}}},
            "walls": {"beach": {"shape": {"polygon": {"points": [[-t, -t], [L + t, -t], [L + t, SLOPE * L],
                                                                 [L, SLOPE * L], [0, 0], [-t, 0]]}}},
@@ -197,7 +197,7 @@ def _slope_readings(method):
     sim = Simulation(_slope_scene(method), render=False)
     assert sim.particle_counts()["fluid"] == 600  # 40 x 20 less the 200 under the slope
     summary = sim.run()
-    assert summary["status"] == "ok" and sim.steps >= 250, (summary["status"], sim.steps)
+    assert summary["status"] == "ok" and sim.steps >= 200, (summary["status"], sim.steps)
     assert sim.fluid.wall_penetration() is None
     pr = sim.probes()
     half = len(pr["t"]) // 2
@@ -211,7 +211,7 @@ def _slope_readings(method):
 
 
 def test_still_water_over_a_sloping_wall_polygon_stays_hydrostatic():
-    """The still-water method (scenes/hydrostatic.yaml's), 298 steps (0.36 s) at dx = 1 cm: at 0.5-4 dx over
+    """The still-water method (scenes/hydrostatic.yaml's), 238 steps (0.36 s) at dx = 1 cm: at 0.5-4 dx over
     the slope at x = 0.1, 0.2, 0.3 m (depths 10-17 dx) the pressure reads rho g (H - y) within 2 % at every
     step of the second half (P = 0 on the water's top, dx/2 over the top row's centres; measured within
     -0.45 to -0.10 %), and the water stays still: no speed above 2 % of sqrt(g H) (measured 0.74 %)."""

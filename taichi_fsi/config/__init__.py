@@ -30,11 +30,11 @@ from .keys_doc import scene_keys_markdown
 from .loader import apply_overrides, build_scene, load_raw, load_scene, parse_assignment, resolved_dict
 from .schema import (PRESSURE_PROBE_METHODS, PROBE_KINDS, RENDER_FIELDS, OutputConfig, Probe, SceneConfig,
                      StabilityConfig)
-from .solvers import (ArtificialViscosity, CouplingConfig, FluidSolverConfig, FreeSurfaceConfig, PCGConfig,
+from .solvers import (ArtificialViscosity, FluidSolverConfig, FreeSurfaceConfig, PCGConfig,
                       ShiftingConfig, SolidSolverConfig, TurbulenceConfig)
 
 __all__ = [
-    "ArtificialViscosity", "Box", "CantileverMode", "Circle", "CouplingConfig", "Domain", "FluidBlock", "FluidSolverConfig",
+    "ArtificialViscosity", "Box", "CantileverMode", "Circle", "Domain", "FluidBlock", "FluidSolverConfig",
     "FreeSurfaceConfig", "InitialVelocity", "Material", "Motion", "MotionRotation",
     "MotionSinusoid", "MotionTable", "NoVelocity", "OutputConfig", "PCGConfig",
     "Polygon", "PRESSURE_PROBE_METHODS", "PROBE_KINDS", "Probe", "RENDER_FIELDS", "Resolution", "SceneConfig", "SceneError",

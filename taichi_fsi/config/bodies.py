@@ -179,7 +179,7 @@ class Resolution:
 @dataclass(frozen=True)
 class TimeConfig:
     end: float = req("simulated end time", "s", positive)
-    cfl: float = opt(0.2, "fluid Courant number Cr in dt_F = Cr h / U_max", "", cfl_range)
+    cfl: float = opt(0.25, "fluid Courant number Cr in dt_F = Cr h / U_max", "", cfl_range)
     viscous_cfl: float = opt(0.125, "viscous limit dt <= viscous_cfl h^2 / nu", "", cfl_range)
     force_cfl: float = opt(0.25, "acceleration limit dt <= force_cfl sqrt(h / a_max), a_max the largest fluid "
                            "velocity change per unit time of the last step (Monaghan's force condition; 0: off)",

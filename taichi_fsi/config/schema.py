@@ -7,7 +7,7 @@ from typing import Dict, List, Optional
 
 from .bodies import Domain, FluidBlock, Resolution, SolidBlock, TimeConfig, WallBlock
 from .fields import SceneError, Vec2, at_least_one, opt, positive, req
-from .solvers import CouplingConfig, FluidSolverConfig, ShiftingConfig, SolidSolverConfig
+from .solvers import FluidSolverConfig, ShiftingConfig, SolidSolverConfig
 
 
 PROBE_KINDS = ("solid_point", "fluid_front", "pressure", "fluid_max_speed", "water_level", "fluid_force")
@@ -100,7 +100,6 @@ class SceneConfig:
     fluid_solver: FluidSolverConfig = opt(None, "ISPH solver options")
     shifting: ShiftingConfig = opt(None, "particle shifting")
     solid_solver: SolidSolverConfig = opt(None, "TLSPH solver options")
-    coupling: CouplingConfig = opt(None, "fluid-structure coupling")
     probes: Dict[str, Probe] = opt({}, "named probes written to probes.csv")
     output: OutputConfig = opt(None, "output files")
     stability: StabilityConfig = opt(None, "run-time stability checks")

@@ -1,5 +1,5 @@
 """Scene sections of the solvers: the fluid's pressure solve and free surface, particle shifting,
-the solid's time stepping and gradient, and the fluid-structure coupling."""
+the solid's time stepping and gradient."""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -20,10 +20,6 @@ class PCGConfig:
 class FreeSurfaceConfig:
     threshold: float = opt(1.4, "div r below which a particle is free surface (P = 0), eq. [21]", "", positive)
     blend_width: float = opt(0.2, "width of the smooth blend above the threshold (alpha goes 0 -> 1 over it)", "", nonnegative)
-    blend: str = opt("scale", "how the blend band enters the PPE: scale (the band solved like interior particles, its "
-                     "pressure then multiplied by alpha) or row (Skillen's row blend alpha * Poisson row + (1 - alpha) * "
-                     "(P = 0 row), kept SPD as an extra diagonal (1 - alpha) / alpha, so P goes to 0 continuously as a "
-                     "particle nears the surface class)", choices=("scale", "row"))
 
 
 @dataclass(frozen=True)
@@ -91,15 +87,4 @@ class SolidSolverConfig:
                               "fields, METHOD.md 4); 2 = also exact for quadratic fields (moving least squares with "
                               "the same weights, equal to 1 in a full support)", "",
                               lambda v: None if v in (1, 2) else "must be 1 or 2")
-
-
-@dataclass(frozen=True)
-class CouplingConfig:
-    ppe_solid: str = opt("prescribed", "how the pressure solve sees a solid particle: prescribed (a wall moving at its "
-                         "step-start velocity, METHOD.md 5) or mobile (each wetted solid particle also moves with the "
-                         "pressure's change over the step as a free particle of its own mass, dv_s = -(dt/rho_s) sum_k V_k "
-                         "(p_k - p_k_old) grad W_sk, so the water's added mass is in the solve; taichi_fsi/coupling.py)",
-                         choices=("prescribed", "mobile"))
-    relaxation: float = opt(0.1, "under-relaxation omega of the fluid load on the solid, f = omega f_new + (1 - omega) "
-                            "f_old per fluid step (1: plain explicit coupling)", "", cfl_range)
 

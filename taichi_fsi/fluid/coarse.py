@@ -14,8 +14,8 @@ that part over in one step. Measured on a dense copy of the dam break's operator
 (zero start, tol 1e-4): Jacobi 88 iterations, block Jacobi on the cells 71, additive multilevel
 diagonal scaling over 5 levels of cells 45, this 16.
 
-What the coarse operator leaves out: the mobile solid's added term (``coupling.ppe_solid: mobile``,
-``taichi_fsi.coupling.MobileSolid``), which is positive semi-definite: the preconditioner stays SPD without
+What the coarse operator leaves out: the mobile solid's added term
+(``taichi_fsi.coupling.MobileSolid``), which is positive semi-definite: the preconditioner stays SPD without
 it and is only less sharp next to the solid.
 
 Everything is computed in a fixed order (per-row loops in parallel, the factorisation and the

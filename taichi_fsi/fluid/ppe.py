@@ -22,22 +22,20 @@ Rows and their extra diagonal s_a:
   value, ``P_ghost = 2 P_surf - P_a``: ``2 (w_full - sum_b w_ab)`` (w_full the full lattice's sum), and
   that times P_surf (the w-weighted mean of the row's SURFACE neighbours) on the right-hand side; without
   it the truncated Laplacian puts ~1.5 rho g dx under the surface row instead of rho g dx;
-* the blend band (``free_surface.blend``): ``row``, Skillen et al.'s row blend alpha (Poisson row) +
-  (1 - alpha) (P = P_surf row), divided by alpha: an extra ``(1 - alpha) / alpha`` times the row's own
-  diagonal, so P goes to 0 continuously as a particle nears the surface class (the ghosts are then
-  weighted by how Dirichlet the nearest surface-side neighbour is); ``scale``, the band solved like
-  interior rows and its pressure blended afterwards, ``P_surf + alpha (P - P_surf)``
-  (:meth:`PressurePoisson.finish`).
+* the blend band: Skillen et al.'s row blend alpha (Poisson row) + (1 - alpha) (P = P_surf row), divided by
+  alpha: an extra ``(1 - alpha) / alpha`` times the row's own diagonal, so P goes to P_surf continuously as a
+  particle nears the surface class (the ghosts are weighted by how Dirichlet the nearest surface-side
+  neighbour is).
 
 The density-invariance source (``density_invariance`` gamma, 0.01 by default; Asai et al. 2012):
-``gamma rho (sigma - sigma0) / (sigma0 dt^2)`` on interior rows (with the row blend faded out towards the
-surface as the blend is).
+``gamma rho (sigma - sigma0) / (sigma0 dt^2)`` on interior and blend rows, faded out towards the surface as
+the row blend is.
 
-The coupling's mobile-solid term (``coupling.ppe_solid: mobile``) enters as ``solid_term``
+The coupling's mobile-solid term enters as ``solid_term``
 (:class:`taichi_fsi.coupling.MobileSolid`): a right-hand side part and an extra symmetric positive
 semi-definite part of the operator.
 
-After the solve: the blend, P_surf on the SURFACE particles and P = 0 on the other non-unknowns, optional clipping of negative pressure,
+After the solve: P_surf on the SURFACE particles and P = 0 on the other non-unknowns, optional clipping of negative pressure,
 and with ``wall_pressure: adami_strict`` the boundary pressure seen by the gradient re-extrapolated
 from the fluid (Adami et al. 2012), hydrostatic to the wall particle, clamped at 0.
 """
@@ -67,7 +65,6 @@ class PressurePoisson:
         self.rho = ps.rho
         self.reg = float(fs.boundary_regularization)
         self.gamma = float(fs.density_invariance)
-        self.row_blend = fs.free_surface.blend == "row"
         self.clip_negative = fs.negative_pressure == "clip"
         self.wall_extrapolate = fs.wall_pressure == "adami_strict"
         self.w_full, self.sigma0 = full_support_weight(ps.h, ps.dx, ps.eta2)
@@ -131,20 +128,16 @@ class PressurePoisson:
                     acc.near = 1.0
                     acc.ws += wab
                     acc.wps += wab * ps.p[j]
-            if ti.static(self.row_blend):
-                if cj == PClass.BLEND:  # how close to Dirichlet the nearest-to-surface neighbour is
-                    acc.near = ti.max(acc.near, 1.0 - surf.alpha(surf.div_r[j]))
+            if cj == PClass.BLEND:  # how close to Dirichlet the nearest-to-surface neighbour is
+                acc.near = ti.max(acc.near, 1.0 - surf.alpha(surf.div_r[j]))
 
     @ti.func
     def _density_source(self, i, c, acc, ai, bi, dt):
         """bi plus the density-invariance source of row i (relaxed density invariance, Asai et al. 2012:
         compressed -> more pressure)."""
-        if ti.static(self.row_blend):  # fades out towards the surface, as the blend does
-            if c != PClass.BOUNDARY:
-                wd = ai * (1.0 - acc.near)
-                bi += wd * self.gamma * self.rho * (self.surf.sigma[i] - self.sigma0) / (self.sigma0 * dt * dt)
-        elif c == PClass.INTERIOR and acc.n_surf == 0:
-            bi += self.gamma * self.rho * (self.surf.sigma[i] - self.sigma0) / (self.sigma0 * dt * dt)
+        if c != PClass.BOUNDARY:  # fades out towards the surface, as the blend does
+            wd = ai * (1.0 - acc.near)
+            bi += wd * self.gamma * self.rho * (self.surf.sigma[i] - self.sigma0) / (self.sigma0 * dt * dt)
         return bi
 
     @ti.func
@@ -159,18 +152,14 @@ class PressurePoisson:
             pg = acc.wps / acc.ws
         if c == PClass.BOUNDARY:
             extra = self.reg * acc.diag
-        if ti.static(self.row_blend):
-            if c != PClass.BOUNDARY and acc.near > 0.0:
-                extra = 2.0 * acc.near * ti.max(self.w_full - acc.diag, 0.0)
-                rhs = extra * pg
-            if c == PClass.BLEND:
-                a = ti.max(ai, 1e-6)
-                k = (1.0 - a) / a * (acc.diag + extra)
-                rhs += k * self.p_surf[i]
-                extra += k
-        elif c != PClass.BOUNDARY and acc.n_surf > 0:
-            extra = 2.0 * ti.max(self.w_full - acc.diag, 0.0)
+        if c != PClass.BOUNDARY and acc.near > 0.0:
+            extra = 2.0 * acc.near * ti.max(self.w_full - acc.diag, 0.0)
             rhs = extra * pg
+        if c == PClass.BLEND:
+            a = ti.max(ai, 1e-6)
+            k = (1.0 - a) / a * (acc.diag + extra)
+            rhs += k * self.p_surf[i]
+            extra += k
         return ti.Vector([extra, rhs])
 
     @ti.kernel
@@ -255,16 +244,13 @@ class PressurePoisson:
     # ---- after the solve ------------------------------------------------------------------------
     @ti.kernel
     def finish(self):
-        """Blend (``scale``, eq. [21], on the solved pressure: keeps A SPD), P_surf on the SURFACE particles,
-        P = 0 on the other non-unknowns, optional clipping of negative pressure."""
+        """P_surf on the SURFACE particles, P = 0 on the other non-unknowns, optional clipping of negative
+        pressure."""
         surf = self.surf
         ti.loop_config(serialize=self.ps.light_serial)
         for i in range(self.ps.n):
             c = surf.cls[i]
-            if c == PClass.BLEND and not ti.static(self.row_blend):
-                ps_ = self.p_surf[i]
-                self.p[i] = ps_ + surf.alpha(surf.div_r[i]) * (self.p[i] - ps_)
-            elif c == PClass.SURFACE:
+            if c == PClass.SURFACE:
                 self.p[i] = self.p_surf[i]
             elif not self.unknown(i):
                 self.p[i] = 0.0

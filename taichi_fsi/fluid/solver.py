@@ -105,11 +105,11 @@ class FluidSolver:
         return self.ps.rho
 
     def couple(self, coupling):
-        """Attach the coupling (before the first step): its load runs after the solve, and with
-        ``coupling.ppe_solid: mobile`` its term enters the PPE."""
+        """Attach the coupling (before the first step): its load runs after the solve, and its mobile
+        solid's term enters the PPE."""
         self.coupling = coupling
         self.ppe.solid_term = coupling.mobile
-        self.ppe.with_solid = coupling.mobile is not None
+        self.ppe.with_solid = True
 
     # ---- the step -------------------------------------------------------------------------------
     def prepare(self, dt: float):
