@@ -10,7 +10,7 @@ With r^n, u^n the state at the start of a step of dt:
                                                                                  :mod:`.viscosity`  eqs. [3, 11, 13, 14, 16, 21]
 3. the PPE's rows and right-hand side                                            :mod:`.ppe`        eqs. [12, 17, 20]
 4. PCG, warm-started from the last pressure                                      :mod:`.pcg`, :mod:`.coarse`
-5. the blend, and the coupling's load on the solid                               :mod:`.ppe`, :mod:`taichi_fsi.coupling`  eqs. [21, 47]
+5. P_surf and P = 0 off the unknowns, and the coupling's load on the solid       :mod:`.ppe`, :mod:`taichi_fsi.coupling`  eqs. [21, 47]
 6. correct ``u^{n+1} = u* - dt/rho grad P`` and advect                           :mod:`.correction` eqs. [7-10, 18, 19]
 7. particle shifting                                                             :mod:`.shifting`   METHOD.md 3
 
@@ -124,7 +124,7 @@ class FluidSolver:
         self.ppe.assemble(dt)
 
     def finish_pressure(self):
-        """Stage 5 (fluid part): the blend, P = 0 off the unknowns, the walls' extrapolated pressure."""
+        """Stage 5 (fluid part): P_surf on the surface, P = 0 off the unknowns, the walls' extrapolated pressure."""
         self.ppe.finish()
         if self.ppe.wall_extrapolate:
             self.ppe.extrapolate_walls()
