@@ -109,7 +109,7 @@ class MobileSolid:
 class Coupling:
     """Solid particles synced into the fluid set, the eq. [47] load, the momentum-exchange check."""
 
-    def __init__(self, cfg, fluid, solid):
+    def __init__(self, fluid, solid):
         self.ps, self.surf, self.s = fluid.ps, fluid.surface, solid
         self.offset = int(fluid.ps.solid_offset)
         self.net = ti.Vector.field(2, float, 2)  # 0: fluid -> solid, 1: solid -> fluid

@@ -144,7 +144,7 @@ class Simulation:
         self.coupling = None
         if self.fluid is not None and self.solid is not None:  # METHOD.md 5
             from .coupling import Coupling
-            self.coupling = Coupling(cfg, self.fluid, self.solid)
+            self.coupling = Coupling(self.fluid, self.solid)
         self._probes = ProbeSet(cfg, self)
         self.stability = StabilityMonitor(cfg, self)
         self._started = False

@@ -85,10 +85,9 @@ class PCG:
             t += s
         return t
 
-    @ti.func
-    def _reduce(self, k0: ti.template(), k1: ti.template()):
-        """red[k0], red[k1] = the ordered sums of term[:, 0], term[:, 1] (k < 0: not stored); a top-level
-        one-thread block."""
+    @ti.kernel
+    def _reduce_into(self, k0: ti.template(), k1: ti.template()):
+        """red[k0], red[k1] = the ordered sums of term[:, 0], term[:, 1] (k < 0: not stored)."""
         ti.loop_config(serialize=True)
         for _ in range(1):
             t = self._ordered_sum()
@@ -96,10 +95,6 @@ class PCG:
                 self.red[k0] = t[0]
             if ti.static(k1 >= 0):
                 self.red[k1] = t[1]
-
-    @ti.kernel
-    def _reduce_into(self, k0: ti.template(), k1: ti.template()):
-        self._reduce(k0, k1)
 
     # ---- the steps of a solve -------------------------------------------------------------------
     @ti.func
@@ -120,10 +115,6 @@ class PCG:
 
     @ti.kernel
     def _apply_rows(self, beta: float):
-        self._apply_rows_loops(beta)
-
-    @ti.func
-    def _apply_rows_loops(self, beta):
         """q = A (z + beta d) on the unknowns; term[:, 0] = dn . q."""
         self._direction(beta, 1)
         self.op.pre_apply(1)
