@@ -12,7 +12,6 @@ walls:
   tank: {shape: {box_outline: {min: [0.0, 0.0], max: [0.8, 0.4]}}, open_top: false}   # a lid keeps the spray in
   cylinder: {shape: {circle: {center: [0.3, 0.07], radius: 0.03}}}                  # 4 cm clear of the floor
   beach: {shape: {polygon: {points: [[0.4, 0.0], [0.8, 0.0], [0.8, 0.1]]}}}        # rises 1 in 4 to the right wall
-shifting: {wall_guard: 1.1}   # no shift closer than 1.1 dx to a wall particle: none into the cylinder's steps
 probes:
   front: {kind: fluid_front, body: water}
   p_cylinder: {kind: pressure, at: [0.265, 0.07]}      # half a spacing upstream of the cylinder's face

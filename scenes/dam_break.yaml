@@ -14,8 +14,6 @@ walls:
   tank:
     shape: {box_outline: {min: [0.0, 0.0], max: [0.584, 1.0]}}   # tall walls for the run-up jet
     open_top: true
-fluid_solver:
-  pcg: {tol: 1.0e-4}
 probes:
   front: {kind: fluid_front, body: water}
   p_wall: {kind: pressure, at: [0.579, 0.01]}

@@ -14,8 +14,6 @@ walls:
   tank:
     shape: {box_outline: {min: [0.0, 0.0], max: [4.0, 4.0]}}
     open_top: false
-fluid_solver:
-  pcg: {tol: 1.0e-4}
 probes:
   front: {kind: fluid_front, body: water}
 output: {every: 0.02, frames: false, video: false}

@@ -17,8 +17,6 @@ solids:
     shape: {box: {min: [0.1, 0.0], max: [0.105, 0.079]}}
     clamp: {box: {min: [0.1, 0.079], max: [0.105, 0.085]}}
     material: {density: 1100, youngs_modulus: 12.0e6, poisson: 0.4}   # the particles carry the box's full mass
-fluid_solver:
-  pcg: {tol: 1.0e-4}
 probes:
   gate_tip: {kind: solid_point, body: gate, at: [0.105, 0.0]}   # the free end's downstream corner
 output:

@@ -14,8 +14,6 @@ walls:
   tank:
     shape: {box_outline: {min: [0.0, 0.0], max: [1.61, 1.2]}}    # closed lid at 4 H: the run-up jet stays in
     open_top: false
-fluid_solver:
-  pcg: {tol: 1.0e-4}
 probes:
   front: {kind: fluid_front, body: water}
   p1: {kind: pressure, at: [1.61, 0.003]}

@@ -14,12 +14,6 @@ walls:
   tank:
     shape: {box_outline: {min: [0.0, 0.0], max: [0.5, 0.4]}}
     open_top: true
-fluid_solver:
-  pcg: {tol: 1.0e-6}
-  pressure_gradient: corrected_difference   # exact for the linear hydrostatic P (docs/METHOD.md 7.2)
-  wall_pressure: adami_strict      # wall pressures extrapolated hydrostatically (docs/METHOD.md 7.1)
-# the paper's shifting; dry walls as air, no shift closer than 1.1 dx to a wall particle (docs/METHOD.md 7.5)
-shifting: {dry_walls: air, wall_guard: 1.1}
 probes:
   p_bottom: {kind: pressure, at: [0.25, 0.005]}
   u_max: {kind: fluid_max_speed}

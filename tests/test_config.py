@@ -88,8 +88,16 @@ def test_a_key_of_the_removed_coupling_section_is_an_unknown_key_naming_the_sect
 
 
 @pytest.mark.parametrize("override", [
-    "fluid_solver.pressure_gradient=hybrid", "fluid_solver.pressure_gradient=difference",
-    "fluid_solver.pressure_gradient=weighted", "fluid_solver.wall_pressure=adami",
+    "fluid_solver.pressure_gradient=corrected_difference", "fluid_solver.wall_pressure=adami_strict",
+    "shifting.dry_walls=air",
+])
+def test_a_removed_key_of_the_fluid_method_is_an_unknown_key(override):
+    key = override.split("=")[0]
+    msg = _err([override], GATE)
+    assert msg.startswith(f"{key}: unknown key"), msg
+
+
+@pytest.mark.parametrize("override", [
     "fluid_solver.pcg.preconditioner=none",
 ])
 def test_a_removed_choice_is_rejected_with_the_ones_that_stay(override):
@@ -101,7 +109,7 @@ def test_a_removed_choice_is_rejected_with_the_ones_that_stay(override):
 def test_the_preconditioner_defaults_to_two_level_and_jacobi_stays_a_choice():
     assert load_scene(GATE)[0].fluid_solver.pcg.preconditioner == "two_level"
     assert load_scene(GATE, ["fluid_solver.pcg.preconditioner=jacobi"])[0].fluid_solver.pcg.preconditioner == "jacobi"
-    row = next(l for l in scene_keys_markdown().splitlines() if l.startswith("| `fluid_solver.pressure_gradient`"))
+    row = next(l for l in scene_keys_markdown().splitlines() if l.startswith("| `fluid_solver.gradient.symmetric_below`"))
     assert row.split("|")[4].strip() == ""  # no unit
 
 

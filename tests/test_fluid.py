@@ -354,16 +354,15 @@ def test_coarse_hydrostatic_tank_keeps_bottom_pressure_and_has_no_solid(scene_pa
     assert np.max(np.abs(np.diff(p[-20:]))) < 1e-3 * m["p_bottom_theory"], p[-20:]
 
 
-@pytest.mark.parametrize("shift", [{}, {"dry_walls": "air", "wall_guard": 1.1}], ids=["default", "dry_walls_air"])
+@pytest.mark.parametrize("shift", [{}, {"wall_guard": 1.1}], ids=["default", "wall_guard"])
 def test_water_pressed_into_a_dry_corner_stays_inside_the_walls(shift):
     """A small block of water in the bottom-right corner of a tank, gravity pointing into the corner
     at 5 g: no particle may get within a quarter dx of the first wall row (it sits 0.5 dx behind the
     wall face; resting particles stay 1 dx from it). With the guard against the nearest wall
-    particle only (before the dry-corner fix) a particle was inside the wall row at t = 0.2 s
-    (x = 0.3048 against the row at 0.305); now the worst seen is 0.30003. With the Shifter's
-    dry_walls: air (the still tank's choice) the wall guard is what keeps the shift out of the corner:
-    without it a particle left the domain; with 1.1 (the tank's) the worst seen is 0.29948, with 0.8
-    0.29951 (1.0 threw a splash out of the top: this corner at 5 g is a hard case)."""
+    particle only a particle was inside the wall row at t = 0.2 s (x = 0.3048 against the row at 0.305).
+    The Shifter leaves the dry walls out of its sums, so nothing in the shift itself pushes away from
+    them; the pressure gradient's symmetric share, where the packed water crowds, does: the worst seen is
+    0.30079 on the defaults, 0.29948 with shifting.wall_guard 1.1 (this corner at 5 g is a hard case)."""
     from taichi_fsi.simulation import Simulation
     from taichi_fsi.fluid import Kind
     dx = 0.01
@@ -414,7 +413,7 @@ def test_clipping_negative_pressure_removes_the_tension_of_a_spreading_block_and
     rho g H) and compression where the flow runs into the walls. With clip, after the same step: no
     pressure below zero anywhere (fluid and walls), every pressure keep found positive unchanged to the
     last bit and every negative one zero; and nothing pulls the water back where the clipped field is
-    zero: a particle whose neighbours all hold P = 0 (half the block) keeps u* = u + dt g exactly (keep: it is pulled
+    zero: a particle whose neighbours all hold P = 0, clear of the walls (a quarter of the block), keeps u* = u + dt g exactly (keep: it is pulled
     back), so the clipped block spreads faster (mean radial speed 0.73 of the start's against keep's
     0.43)."""
     runs = {mode: _spreading_block(mode) for mode in ("keep", "clip")}
@@ -432,10 +431,11 @@ def test_clipping_negative_pressure_removes_the_tension_of_a_spreading_block_and
     # where the clipped pressure vanishes over a whole support (at r* = x + dt u), no pressure force
     h = 1.2 * 0.01
     xs = np.concatenate([x0 + dt * v0, clip["wall"]["x"]])
-    p_all = np.concatenate([pc, clip["wall"]["p"]])
+    # (a wall particle counts as pressed: the gradient's corrected difference sees its hydrostatic value)
+    p_all = np.concatenate([pc, np.ones(len(clip["wall"]["p"]))])
     d = np.linalg.norm(xs[:len(x0), None] - xs[None], axis=-1)
     free = np.all((d >= 2 * h) | (p_all[None] == 0.0), axis=1)
-    assert free.sum() > 50  # half the block (100 of 200)
+    assert free.sum() > 40  # the block's middle, clear of the walls (52 of 200)
     u_star = v0 + dt * np.array([0.0, -9.81])
     assert np.abs(clip["fluid"]["v"][free] - u_star[free]).max() < 1e-12
     assert np.abs(keep["fluid"]["v"][free] - u_star[free]).max() > 0.01

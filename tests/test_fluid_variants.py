@@ -1,6 +1,6 @@
-"""The fluid method's variant keys that the still tank sets (fluid_solver.pressure_gradient:
-corrected_difference, wall_pressure: adami_strict) and its density-invariance source, each against what it
-must do."""
+"""The pressure gradient's blend (fluid_solver.gradient: the corrected difference where the particles are
+ordered, the symmetric form where they crowd; the walls' hydrostatic value) and the density-invariance
+source, each against what it must do."""
 import numpy as np
 import pytest
 
@@ -8,6 +8,9 @@ from taichi_fsi.config import build_scene
 from taichi_fsi.geometry import fluid_layout, wall_layout
 
 DX, W, H = 0.02, 0.4, 0.3
+RHO, G = 1000.0, 9.81
+SYMMETRIC = {"gradient": {"symmetric_below": 1.5, "difference_above": 2.0}}  # every lattice neighbour is "crowding"
+DIFFERENCE = {"gradient": {"symmetric_below": 0.1, "difference_above": 0.2}}  # none is
 
 
 def _tank(fluid_solver):
@@ -21,61 +24,109 @@ def _tank(fluid_solver):
     return FluidSolver(cfg, fluid_layout(cfg), wall_layout(cfg))
 
 
-def _residual_acceleration(fs, dt=1e-4, wall_factor=1.0):
-    """|u^{n+1}| / (g dt) of every fluid particle after one correction of the hydrostatic pressure
-    P = rho g (H - dx/2 - y) (a linear field, zero on the top row; the walls at that field, floored at 0, times
-    wall_factor), u^n = 0, u* = g dt: 0 where -grad P / rho balances g."""
+def _correct(fs, x=None, dt=1e-4, wall_factor=1.0):
+    """One correction of the hydrostatic pressure P = rho g (H - dx/2 - y) (a linear field, zero on the top
+    row; the walls at that field, floored at 0, times wall_factor), u^n = 0, u* = g dt, with the particles at x
+    (layout order; None: where they are). Returns, in layout order, |u^{n+1}| / (g dt) (0 where -grad P / rho
+    balances g), the positions, grad P and the symmetric share of each fluid particle."""
     from taichi_fsi.fluid import Kind
     ps = fs.ps
-    x = ps.x.to_numpy()
-    p = 1000.0 * 9.81 * (H - 0.5 * DX - x[:, 1])
+    if x is not None:
+        full = ps.x.to_numpy()
+        full[:ps.n] = x[ps.oid.to_numpy()[:ps.n]]
+        ps.x.from_numpy(full)
+        ps.xs.from_numpy(full)
+        ps.v.from_numpy(np.zeros_like(full))
+        ps.rebuild()
+    xc = ps.x.to_numpy()
+    p = RHO * G * (H - 0.5 * DX - xc[:, 1])
     wall = ps.kind.to_numpy() != int(Kind.FLUID)
     p[wall] = wall_factor * np.maximum(p[wall], 0.0)
     ps.p.from_numpy(p)
     fs.surface.geometry(dt)
     fs.surface.classify_boundary()
-    if fs.ppe.wall_extrapolate:
-        fs.ppe.extrapolate_walls()
+    fs.ppe.hydrostatic_walls()
     fs.correction.apply(dt)
-    fluid = ps.kind.to_numpy()[:ps.n] == int(Kind.FLUID)
-    v = ps.v.to_numpy()[:ps.n][fluid]
-    x = ps.x.to_numpy()[:ps.n][fluid]
-    return np.linalg.norm(v, axis=1) / (9.81 * dt), x
+    order = ps.ordered()
+    fluid = ps.kind.to_numpy()[:ps.n][order] == int(Kind.FLUID)
+    pick = lambda f: f.to_numpy()[:ps.n][order][fluid]  # noqa: E731
+    v = pick(ps.v)
+    return np.linalg.norm(v, axis=1) / (G * dt), xc[:ps.n][order][fluid], pick(ps.gp), pick(ps.sym)
 
 
-@pytest.mark.parametrize("form", ["corrected_difference", "symmetric"])
-def test_the_corrected_difference_gradient_with_extrapolated_walls_balances_hydrostatic_water(form):
-    """Still water at its hydrostatic pressure P = rho g (H - y), walls extrapolated from it (adami_strict:
-    exact for a linear P): the corrected difference gradient (eqs. [7, 13]) is exact for a linear field, so
-    -grad P / rho cancels g to rounding at every particle away from the contact lines, the free-surface row
-    included; the symmetric form's P_a sum grad W self term of the truncated support does not (at the
-    surface row its residual is a few per cent of g, deeper ~1 %: the lattice's kernel sums)."""
-    fs = _tank({"pressure_gradient": form, "wall_pressure": "adami_strict"})
-    a, x = _residual_acceleration(fs)
+@pytest.mark.parametrize("method", ["defaults", "symmetric"])
+def test_on_its_lattice_the_gradient_is_the_corrected_difference_and_balances_hydrostatic_water(method):
+    """Still water on its lattice at its hydrostatic pressure P = rho g (H - y), walls at the same field: no
+    particle crowds (nearest neighbour 1 spacing), so the blend is the corrected difference (eqs. [7, 13]),
+    exact for a linear field: -grad P / rho cancels g to rounding at every particle away from the contact
+    lines, the free-surface row included. The symmetric form alone (its share forced to 1 by the keys) does
+    not: its P_a sum grad W self term of the truncated support leaves a few per cent of g at the surface row."""
+    fs = _tank({} if method == "defaults" else SYMMETRIC)
+    a, x, _, sym = _correct(fs)
     away = (x[:, 0] > 3 * DX) & (x[:, 0] < W - 3 * DX)
     top = away & (x[:, 1] > H - DX)
     assert top.sum() > 5
-    if form == "corrected_difference":
+    if method == "defaults":
+        assert np.all(sym == 0.0)
         assert a[away].max() < 1e-9, a[away].max()
     else:
+        assert np.all(sym == 1.0)
         assert a[top].max() > 0.02, a[top].max()
 
 
-@pytest.mark.parametrize("walls", ["adami_strict", "solve"])
-def test_extrapolated_wall_pressures_replace_wrong_wall_values_by_the_hydrostatic_ones(walls):
-    """wall_pressure: adami_strict sets each wet wall particle's pressure from its fluid neighbours, carried
-    hydrostatically (Adami et al. 2012), before the gradient: with the walls' pressure halved, the corrected
-    difference gradient still balances g to rounding by the floor; with the solved values kept (solve) the
-    halved walls pull the water by them down (a residual of order g)."""
-    fs = _tank({"pressure_gradient": "corrected_difference", "wall_pressure": walls})
-    a, x = _residual_acceleration(fs, wall_factor=0.5)
+@pytest.mark.parametrize("bound", [2.0, 100.0])
+def test_the_walls_hydrostatic_value_moves_the_solved_one_by_at_most_its_bound(bound):
+    """The corrected difference sees each wet wall particle's solved pressure moved towards its hydrostatic
+    extrapolation from the fluid (Adami et al. 2012) by at most wall_hydrostatic rho g dx. With the walls'
+    solved pressure halved, the floor under 15 dx of water is ~7 rho g dx low: with a bound of 100 the
+    extrapolation replaces it and the gradient balances g to rounding; with the default 2 the floor's value
+    moves by exactly 2 rho g dx, and the water over it is pulled down by a residual of order g."""
+    from taichi_fsi.fluid import Kind, PClass
+    fs = _tank({"gradient": {"wall_hydrostatic": bound}})
+    a, x, _, _ = _correct(fs, wall_factor=0.5)
     away = (x[:, 0] > 3 * DX) & (x[:, 0] < W - 3 * DX)
     floor = away & (x[:, 1] < 2 * DX)
     assert floor.sum() > 5
-    if walls == "adami_strict":
+    if bound > 10:
         assert a[away].max() < 1e-9, a[away].max()
     else:
         assert a[floor].max() > 0.5, a[floor].max()
+        ps = fs.ps
+        xa = ps.x.to_numpy()[:ps.n]
+        rows = ((ps.kind.to_numpy()[:ps.n] == int(Kind.WALL)) & (fs.surface.cls.to_numpy()[:ps.n] == int(PClass.BOUNDARY))
+                & (xa[:, 1] < 0) & (xa[:, 0] > 3 * DX) & (xa[:, 0] < W - 3 * DX))
+        moved = fs.ppe.p_hyd.to_numpy()[:ps.n][rows] - ps.p.to_numpy()[:ps.n][rows]
+        assert rows.sum() > 20
+        np.testing.assert_allclose(moved, bound * RHO * G * DX, rtol=1e-9)
+
+
+def test_a_crowding_particle_takes_the_symmetric_form_and_gives_it_up_by_decay_steps():
+    """Two interior particles moved to 0.6 spacings apart (under symmetric_below 0.7) take the symmetric form
+    alone: their grad P is the one a solver with the symmetric form everywhere computes, to rounding, while a
+    particle 4 spacings away keeps the corrected difference's. Moved back onto the lattice, the pair's share
+    falls by decay (0.01) only: grad P = 0.99 G_sym + 0.01 G_cd of the two forms' solvers."""
+    solvers = {k: _tank(m) for k, m in (("blend", {}), ("sym", SYMMETRIC), ("cd", DIFFERENCE))}
+    ps = solvers["blend"].ps
+    x0 = ps.numpy(ps.x)  # every particle, layout order
+    ny = round(H / DX)
+    a_id = (round(W / DX) // 2) * ny + ny // 2  # a particle in the middle of the tank (layout: columns of ny)
+    b_id, far_id = a_id + ny, a_id + 4 * ny  # its right neighbour; 4 spacings to its right
+    assert abs(x0[b_id, 0] - x0[a_id, 0] - DX) < 1e-12 and abs(x0[b_id, 1] - x0[a_id, 1]) < 1e-12
+    x1 = x0.copy()
+    x1[a_id, 0] += 0.2 * DX
+    x1[b_id, 0] -= 0.2 * DX
+    out = {k: _correct(fs, x=x1) for k, fs in solvers.items()}
+    sym, gp = out["blend"][3], out["blend"][2]
+    assert sym[a_id] == 1.0 and sym[b_id] == 1.0 and sym[far_id] == 0.0
+    for i in (a_id, b_id):
+        np.testing.assert_allclose(gp[i], out["sym"][2][i], rtol=1e-12, atol=1e-9)
+        assert np.linalg.norm(out["sym"][2][i] - out["cd"][2][i]) > 1e-3 * RHO * G  # the two forms differ
+    np.testing.assert_allclose(gp[far_id], out["cd"][2][far_id], rtol=1e-12, atol=1e-9)
+    out = {k: _correct(fs, x=x0) for k, fs in solvers.items()}
+    sym, gp = out["blend"][3], out["blend"][2]
+    for i in (a_id, b_id):
+        assert abs(sym[i] - 0.99) < 1e-12, sym[i]
+        np.testing.assert_allclose(gp[i], 0.99 * out["sym"][2][i] + 0.01 * out["cd"][2][i], rtol=1e-12, atol=1e-9)
 
 
 def test_density_invariance_adds_its_source_to_compressed_interior_rows():

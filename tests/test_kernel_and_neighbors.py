@@ -70,7 +70,7 @@ def _jittered_block(n=12, jitter=0.2, seed=1):
            "fluids": {"w": {"shape": {"box": {"min": [0, 0], "max": [1, 1]}}, "initial_pressure": "zero",
                             "dynamic_viscosity": 0.0}},
            "shifting": {"scheme": "none"},
-           "fluid_solver": {"pressure_gradient": "corrected_difference",
+           "fluid_solver": {"gradient": {"symmetric_below": 0.1, "difference_above": 0.2},  # the corrected difference alone
                             "density_invariance": 0.0}}  # the PPE's b: -(rho/dt) div u* alone
     cfg = build_scene(raw)
     fs = FluidSolver(cfg, fluid_layout(cfg), wall_layout(cfg))

@@ -13,7 +13,7 @@ from taichi_fsi.motion import place, rotation_angle, translation, travel_and_pea
 from taichi_fsi.simulation import Simulation
 
 # A closed tank 0.2 m x 0.15 m, water 0.1 m deep against a piston (a wall block 3 dx thick standing on
-# the floor) pushed at 0.1 m/s; the still tank's method keys (scenes/hydrostatic.yaml).
+# the floor) pushed at 0.1 m/s; the default method.
 PISTON = """
 name: piston
 domain: {min: [-0.05, -0.05], max: [0.25, 0.2]}
@@ -26,10 +26,6 @@ walls:
   piston: {shape: {box: {min: [0.0, 0.0], max: [0.015, 0.13]}}, motion: {velocity: [0.1, 0.0]}}
 fluid_solver:
   pcg: {tol: 1.0e-6}
-  pressure_gradient: corrected_difference
-  wall_pressure: adami_strict
-  density_invariance: 0.01
-shifting: {dry_walls: air, wall_guard: 1.1}
 output: {every: 0.05, frames: false, video: false}
 """
 FACE0, RIGHT, SPEED = 0.015, 0.2, 0.1

@@ -168,11 +168,6 @@ def test_the_cli_check_stops_on_a_probe_outside_the_domain(scene_path):
 # ---- still water over a sloping floor --------------------------------------------------------------------
 L, H, SLOPE, DX = 0.4, 0.2, 0.25, 0.01  # 1:4 floor from depth H at x = 0 to H - L / 4 at x = L
 XS, OFFSETS = (0.1, 0.2, 0.3), (0.5, 1.0, 2.0, 4.0)  # probe x; heights over the slope, in dx
-STILL_METHOD = {  # scenes/hydrostatic.yaml's still-water method
-    "fluid_solver": {"pressure_gradient": "corrected_difference", "wall_pressure": "adami_strict"},
-    "shifting": {"scheme": "paper", "dry_walls": "air", "wall_guard": 1.1}}
-
-
 def _slope_scene(method):
     """Water at rest over a 1:4 floor: the floor a wall polygon three rows thick under the slope, the water
     a polygon on it (so it starts filled, its lattice the floor's), box walls either side."""
@@ -211,21 +206,10 @@ def _slope_readings(method):
 
 
 def test_still_water_over_a_sloping_wall_polygon_stays_hydrostatic():
-    """The still-water method (scenes/hydrostatic.yaml's), 238 steps (0.36 s) at dx = 1 cm: at 0.5-4 dx over
-    the slope at x = 0.1, 0.2, 0.3 m (depths 10-17 dx) the pressure reads rho g (H - y) within 2 % at every
-    step of the second half (P = 0 on the water's top, dx/2 over the top row's centres; measured within
-    -0.45 to -0.10 %), and the water stays still: no speed above 2 % of sqrt(g H) (measured 0.74 %)."""
-    rel, speed = _slope_readings(STILL_METHOD)
-    worst = max(np.abs(r).max() for r in rel.values())
-    assert worst < 0.02, {k: round(float(np.abs(r).max()), 4) for k, r in rel.items()}
-    assert speed < 0.02 * math.sqrt(G * H), speed
-
-
-@pytest.mark.xfail(strict=True, reason="the default method (symmetric pressure gradient, wall pressures from the "
-                   "solve) does not hold still water over the slope: the pressures stay within -0.9 to +1.7 % over "
-                   "the second half of 298 steps, but the water moves at 10.1 % of sqrt(g H) at the end")
-def test_still_water_over_a_sloping_wall_polygon_stays_hydrostatic_with_the_default_method():
-    """The same tank with the scene defaults of fluid_solver and shifting."""
+    """The default method, 238 steps (0.36 s) at dx = 1 cm: at 0.5-4 dx over the slope at x = 0.1, 0.2,
+    0.3 m (depths 10-17 dx) the pressure reads rho g (H - y) within 2 % at every step of the second half
+    (P = 0 on the water's top, dx/2 over the top row's centres; measured within -0.62 to -0.14 %), and the
+    water stays still: no speed above 2 % of sqrt(g H) (measured 0.99 %)."""
     rel, speed = _slope_readings({})
     worst = max(np.abs(r).max() for r in rel.values())
     assert worst < 0.02, {k: round(float(np.abs(r).max()), 4) for k, r in rel.items()}
@@ -251,21 +235,14 @@ def _user_tank(method):
     return build_scene(raw)
 
 
-@pytest.mark.parametrize("method", [
-    pytest.param(STILL_METHOD, id="still_water_method"),
-    pytest.param({}, id="defaults", marks=pytest.mark.xfail(strict=True, reason=(
-        "the default method (symmetric pressure gradient, wall pressures from the solve) lets this tank slosh: "
-        "p_bottom 2.1 % low after 1 s, the water moving at up to 48 % of sqrt(g H)"))),
-])
-def test_a_users_two_block_tank_under_another_gravity_stays_hydrostatic_to_its_true_surface(method):
-    """A tank 12 dx deep, 1 s: the floor probe reads rho g (H - dx/2), P = 0 on the water's top (on the top
-    row's centres it would cost dx / (2 (H - dx/2)) = 4.3 % here), within 2 % over the last 0.1 s; the top
-    row flat to 0.1 dx; nothing lost; the largest speed over the run under 2 % of sqrt(g H): the two bottom
-    corner particles keep about g dt into their corner (the shift puts them back every step), which is
-    ~cfl h / (sqrt(2) H) of sqrt(g H), 1 % only from ~20 dx deep. Measured on the still-water method: -1.0 %,
-    0.016 dx, 1.19 %."""
+def test_a_users_two_block_tank_under_another_gravity_stays_hydrostatic_to_its_true_surface():
+    """A tank 12 dx deep on the default method, 1 s: the floor probe reads rho g (H - dx/2), P = 0 on the
+    water's top (on the top row's centres it would cost dx / (2 (H - dx/2)) = 4.3 % here), within 2 % over
+    the last 0.1 s; the top row flat to 0.1 dx; nothing lost; the largest speed over the run under 2 % of
+    sqrt(g H): the two bottom corner particles keep about g dt into their corner (the shift puts them back
+    every step), which is ~cfl h / (sqrt(2) H) of sqrt(g H), 1 % only from ~20 dx deep. Measured: -1.4 %, 0.014 dx, 1.52 %."""
     from taichi_fsi.simulation import Simulation
-    sim = Simulation(_user_tank(method), render=False)
+    sim = Simulation(_user_tank({}), render=False)
     assert sim.particle_counts()["fluid"] == 18 * 12
     summary = sim.run()
     assert summary["status"] == "ok", summary["message"]

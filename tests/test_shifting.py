@@ -184,22 +184,16 @@ def test_the_surface_layer_of_a_lattice_block_is_one_row_thick_and_its_length_it
     assert abs(on_floor / ((20 + 2 * 10) * DX) - 1.0) < 0.12, on_floor / DX
 
 
-@pytest.mark.parametrize("dry_walls", [
-    "air",
-    pytest.param("wall", marks=pytest.mark.xfail(strict=True, reason="by design: dry_walls: wall counts the dry "
-                                                 "walls the fluid solve counts as air")),
-])
-def test_shifter_classes_agree_with_the_fluid_solve_at_the_contact_lines_of_a_tank(dry_walls):
-    """Dry wall particles (above the water line) are air for the fluid's div r; with
-    shifting.dry_walls: air the Shifter must see the same div r, so the contact-line particle the
-    pressure solve holds at P = 0 is free surface here too (with all walls counted it comes out
-    near-surface and gets a full, normal shift)."""
+def test_shifter_classes_agree_with_the_fluid_solve_at_the_contact_lines_of_a_tank():
+    """Dry wall particles (above the water line) are air for the fluid's div r; the Shifter must see
+    the same div r, so the contact-line particle the pressure solve holds at P = 0 is free surface here
+    too (with all walls counted it comes out near-surface and gets a full, normal shift)."""
     from taichi_fsi.fluid import PClass
     raw = {"name": "t", "domain": {"min": [-0.1, -0.1], "max": [0.3, 0.3]}, "resolution": {"dx": DX},
            "time": {"end": 1.0},
            "fluids": {"w": {"shape": {"box": {"min": [0, 0], "max": [0.12, 0.08]}}}},
            "walls": {"tank": {"shape": {"box_outline": {"min": [0, 0], "max": [0.12, 0.16]}}, "open_top": True}},
-           "shifting": {"scheme": "paper", "dry_walls": dry_walls}}
+           "shifting": {"scheme": "paper"}}
     cfg = build_scene(raw)
     f = FluidSolver(cfg, fluid_layout(cfg), wall_layout(cfg))
     f.surface.geometry(0.0)  # the fluid's div r and classes on the wet / dry verdict the Shifter reads

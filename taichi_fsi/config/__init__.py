@@ -30,12 +30,12 @@ from .keys_doc import scene_keys_markdown
 from .loader import apply_overrides, build_scene, load_raw, load_scene, parse_assignment, resolved_dict
 from .schema import (PRESSURE_PROBE_METHODS, PROBE_KINDS, RENDER_FIELDS, OutputConfig, Probe, SceneConfig,
                      StabilityConfig)
-from .solvers import (ArtificialViscosity, FluidSolverConfig, FreeSurfaceConfig, PCGConfig,
+from .solvers import (ArtificialViscosity, FluidSolverConfig, FreeSurfaceConfig, GradientConfig, PCGConfig,
                       ShiftingConfig, SolidSolverConfig, TurbulenceConfig)
 
 __all__ = [
     "ArtificialViscosity", "Box", "CantileverMode", "Circle", "Domain", "FluidBlock", "FluidSolverConfig",
-    "FreeSurfaceConfig", "InitialVelocity", "Material", "Motion", "MotionRotation",
+    "FreeSurfaceConfig", "GradientConfig", "InitialVelocity", "Material", "Motion", "MotionRotation",
     "MotionSinusoid", "MotionTable", "NoVelocity", "OutputConfig", "PCGConfig",
     "Polygon", "PRESSURE_PROBE_METHODS", "PROBE_KINDS", "Probe", "RENDER_FIELDS", "Resolution", "SceneConfig", "SceneError",
     "Shape", "ShiftingConfig", "SolidBlock", "SolidSolverConfig", "StabilityConfig", "TimeConfig",

@@ -178,3 +178,8 @@ def cross_check(cfg: SceneConfig):
         raise SceneError(f"shifting.wall_guard = {sh.wall_guard:g}: the guard and the largest shift (wall_guard dx + "
                          f"max_shift h = {reach:.4g} m) must stay inside the kernel support 2h = {2.0 * cfg.h:.4g} m, "
                          "where the shift's neighbour list sees the boundary particles")
+    gr = cfg.fluid_solver.gradient
+    if gr.symmetric_below >= gr.difference_above:
+        raise SceneError(f"fluid_solver.gradient.symmetric_below = {gr.symmetric_below:g}: must be below "
+                         f"fluid_solver.gradient.difference_above = {gr.difference_above:g} (the blend goes from the "
+                         "symmetric form at the first to the corrected difference at the second)")

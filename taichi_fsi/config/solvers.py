@@ -9,7 +9,7 @@ from .fields import at_least_one, cfl_range, nonnegative, opt, positive
 
 @dataclass(frozen=True)
 class PCGConfig:
-    tol: float = opt(1.0e-6, "relative residual tolerance |r| / |b|", "", positive)
+    tol: float = opt(1.0e-4, "relative residual tolerance |r| / |b|", "", positive)
     max_iter: int = opt(1000, "iteration cap; reaching it without converging is reported (summary pcg.not_converged)", "", at_least_one)
     preconditioner: str = opt("two_level", "preconditioner: two_level (Jacobi plus an exact coarse solve on the "
                               "neighbour grid's cells, taichi_fsi/fluid/coarse.py) or jacobi (METHOD.md 2's baseline)",
@@ -29,16 +29,27 @@ class TurbulenceConfig:
 
 
 @dataclass(frozen=True)
+class GradientConfig:
+    symmetric_below: float = opt(0.7, "a fluid particle whose nearest fluid or wet boundary neighbour is closer than this "
+                                 "(in the pair's mean spacing) takes the symmetric form alone (eqs. [8, 10]), repulsive "
+                                 "where particles crowd", "", positive)
+    difference_above: float = opt(0.85, "a fluid particle whose nearest neighbour is at least this far takes the corrected "
+                                  "difference alone (eqs. [7, 13]), exact for a linear P; in between the two forms blend "
+                                  "linearly. A particle next to a solid body takes the symmetric form (the load's pairs)",
+                                  "", positive)
+    decay: float = opt(0.01, "the most a particle's symmetric share falls in one step: a particle that crowded keeps the "
+                       "repulsive form for 1/decay steps", "", cfl_range)
+    wall_hydrostatic: float = opt(2.0, "the boundary pressure the corrected difference sees: the solved value moved "
+                                  "towards the fluid's hydrostatic extrapolation (Adami et al. 2012) by at most this",
+                                  "rho |g| dx", nonnegative)
+
+
+@dataclass(frozen=True)
 class FluidSolverConfig:
     pcg: PCGConfig = opt(None, "pressure Poisson solve")
     free_surface: FreeSurfaceConfig = opt(None, "free-surface detection and blend")
     turbulence: TurbulenceConfig = opt(None, "turbulence model")
-    pressure_gradient: str = opt("symmetric", "pressure gradient in the correction: symmetric (eqs. [8, 10], "
-                                 "momentum-conserving, repulsive) or corrected_difference (eqs. [7, 13], exact for "
-                                 "linear P, also in truncated support)", choices=("symmetric", "corrected_difference"))
-    wall_pressure: str = opt("solve", "wall pressure in the fluid's pressure gradient: solve (the PPE's own wall "
-                             "unknowns) or adami_strict (extrapolated from the fluid with the hydrostatic term, Adami et "
-                             "al. 2012, clamped at 0)", choices=("solve", "adami_strict"))
+    gradient: GradientConfig = opt(None, "the pressure gradient of the correction step (docs/METHOD.md 7.2)")
     density_invariance: float = opt(0.01, "relaxed density-invariance term gamma (Asai et al. 2012) added to the PPE source of "
                                     "interior particles: gamma rho (sigma - sigma0) / (sigma0 dt^2), sigma = sum V W; 0 = off "
                                     "(METHOD.md's pure velocity-divergence PPE)", "", nonnegative)
@@ -62,10 +73,6 @@ class ShiftingConfig:
     eps: float = opt(0.15, "shifting coefficient eps in Dr = eps dr (0.1 .. 0.2)", "", positive)
     max_shift: float = opt(0.2, "cap on |Dr| in units of h", "", positive)
     fickian_D: float = opt(0.5, "fickian: diffusion coefficient D in units of h^2, eq. dr = -D grad C", "", positive)
-    dry_walls: str = opt("wall", "boundary particles the fluid solve marks dry (at or above the water line): wall = "
-                         "counted like any boundary particle in the shift's div r, normals, dr and gradients (METHOD.md "
-                         "3: all neighbours); air = left out, as the fluid solve leaves them out, so both agree on which "
-                         "particles are free surface (pair it with wall_guard)", "", choices=("wall", "air"))
     wall_guard: float = opt(0.0, "a shift may bring a fluid particle no closer than this to any boundary particle: the "
                             "part of the shift beyond it is removed, neighbour by neighbour (0: off)", "dx", nonnegative)
 

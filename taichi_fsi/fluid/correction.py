@@ -3,13 +3,22 @@
     u^{n+1}_a = u*_a - (dt / rho) grad P_a                                                 eq. [18]
     r^{n+1}_a = r^n_a + dt (u^n_a + u^{n+1}_a) / 2                                         eq. [19]
 
-The pressure gradient (``fluid_solver.pressure_gradient``):
+The pressure gradient (``fluid_solver.gradient``, docs/METHOD.md 7.2) blends two forms per particle,
 
-* ``symmetric`` (the default, eqs. [8, 10]): ``sum_b V_b (P_a + P_b) grad W_ab``; conserves momentum and
-  always pushes particles apart for P > 0, so nothing enters a wall; on a free surface its
-  ``P_a sum_b grad W_ab`` part of a truncated support is not zero;
-* ``corrected_difference`` (eqs. [7, 13]): ``sum_b V_b (P_b - P_a) L_a grad W_ab`` over the support L was
-  built on (fluid and wet boundary), exact for a linear P, also in a truncated support.
+    grad P_a = s_a G^sym_a + (1 - s_a) G^cd_a,
+    G^sym_a = sum_b V_b (P_a + P_b) grad W_ab                     (eqs. [8, 10]; every neighbour)
+    G^cd_a  = sum_b V_b (P_b - P_a) L_a grad W_ab                 (eqs. [7, 13]; fluid and wet boundary)
+
+The corrected difference is exact for a linear P, also in the free surface's truncated support, so still
+water stays still; it does not push crowding particles apart. The symmetric form does (for P > 0) and
+conserves momentum, but its ``P_a sum_b V_b grad W_ab`` is a force wherever the support is not a full,
+even lattice. The symmetric share s_a follows the particle's nearest fluid or wet boundary neighbour,
+d = r_ab / ((dx + sqrt(V_b)) / 2): 1 at d <= ``symmetric_below``, 0 at d >= ``difference_above``, linear
+between; a particle next to a solid body takes s = 1, so that the fluid's pressure force on the body and the
+body's on the fluid stay pairwise equal and opposite (the coupling's load, eq. [47]). s_a may rise at once
+and falls by at most ``decay`` a step, so a particle that crowded keeps the repulsive form while the shift
+orders its neighbourhood again. The corrected difference reads a boundary particle's ``p_hyd``
+(:meth:`taichi_fsi.fluid.ppe.PressurePoisson.hydrostatic_walls`), the symmetric form its solved P.
 
 A fluid particle closer than ``contact_distance`` to a boundary particle loses the velocity component
 towards it (a kinematic no-penetration guard: one constraint per boundary neighbour, so that a corner,
@@ -22,7 +31,7 @@ import taichi as ti
 
 from .particles import Kind
 from ..structs import struct
-Grad = struct(g=ti.types.vector(2, float), rmin=float)
+Grad = struct(g=ti.types.vector(2, float), gc=ti.types.vector(2, float), rmin=float, dmin=float)
 Guard = struct(s=float, v=ti.types.vector(2, float))
 
 
@@ -30,10 +39,11 @@ Guard = struct(s=float, v=ti.types.vector(2, float))
 class Correction:
     """Writes u^{n+1} and r^{n+1}; owns the step's largest speed and acceleration (the time-step rule)."""
 
-    def __init__(self, cfg, ps, surf, visc):
+    def __init__(self, cfg, ps, surf, ppe, visc):
         fs = cfg.fluid_solver
-        self.ps, self.surf, self.visc = ps, surf, visc
-        self.corrected = fs.pressure_gradient == "corrected_difference"
+        self.ps, self.surf, self.ppe, self.visc = ps, surf, ppe, visc
+        gr = fs.gradient
+        self.d_sym, self.d_cd, self.decay = float(gr.symmetric_below), float(gr.difference_above), float(gr.decay)
         self.contact = float(fs.contact_distance)
         self.stat = ti.field(float, 2)  # 0: largest |u^{n+1}|, 1: largest |u^{n+1} - u^n| / dt
         self.u_max = 0.0
@@ -49,11 +59,15 @@ class Correction:
     def _pair_gradp(self, i, j, gw, r2, acc: ti.template()):
         # a recorded pair of the step (grad W, r^2)
         ps = self.ps
-        if ti.static(self.corrected):  # eqs. [7, 13]
-            if ps.kind[j] == Kind.FLUID or ps.wet[j] != 0:
-                acc.g += ps.volume(j) * (ps.p[j] - ps.p[i]) * (self.surf.L[i] @ gw)
-        else:  # eqs. [8, 10]
-            acc.g += ps.volume(j) * (ps.p[i] + ps.p[j]) * gw
+        acc.g += ps.volume(j) * (ps.p[i] + ps.p[j]) * gw  # eqs. [8, 10]
+        if ps.kind[j] == Kind.FLUID or ps.wet[j] != 0:  # eqs. [7, 13]
+            pj = ps.p[j]
+            if ps.kind[j] != Kind.FLUID:
+                pj = self.ppe.p_hyd[j]
+            acc.gc += ps.volume(j) * (pj - ps.p[i]) * (self.surf.L[i] @ gw)
+            acc.dmin = ti.min(acc.dmin, ti.sqrt(r2) / (0.5 * (ps.dx + ti.sqrt(ps.volume(j)))))
+        if ps.kind[j] == Kind.SOLID:
+            acc.dmin = 0.0
         if ps.kind[j] != Kind.FLUID and r2 < acc.rmin * acc.rmin:  # nearest boundary particle
             acc.rmin = ti.sqrt(r2)
 
@@ -78,8 +92,13 @@ class Correction:
         self.stat[1] = 0.0
         for i in range(ps.n):
             if ps.kind[i] == Kind.FLUID:
-                acc = Grad(g=ti.Vector.zero(float, 2), rmin=self.contact * ps.dx)
+                acc = Grad(g=ti.Vector.zero(float, 2), gc=ti.Vector.zero(float, 2), rmin=self.contact * ps.dx,
+                           dmin=10.0)
                 ps.pairs.for_each_pair(i, ps.xs[i], ps.grid, self._pair_gradp, self._pair_gradp_grid, acc)
+                sym = ti.min(ti.max((self.d_cd - acc.dmin) / (self.d_cd - self.d_sym), 0.0), 1.0)
+                sym = ti.max(sym, ps.sym[i] - self.decay)
+                ps.sym[i] = sym
+                acc.g = sym * acc.g + (1.0 - sym) * acc.gc
                 ps.gp[i] = acc.g
                 vn = self.visc.us[i] - dt / ps.rho * acc.g  # eq. [18]
                 if acc.rmin < self.contact * ps.dx:

@@ -102,7 +102,8 @@ class ParticleSet:
         self.wet = ti.field(ti.i32, n)  # boundary particle below the free surface (last step's verdict)
         self.nb = ti.Vector.field(2, float, n)  # boundary outward normal (zero for fluid)
         self.gp = ti.Vector.field(2, float, n)  # the last step's pressure gradient (fluid)
-        self.state = [self.x, self.xs, self.v, self.p, self.kind, self.oid, self.blk, self.vb, self.wet, self.nb, self.gp]
+        self.sym = ti.field(float, n)  # the symmetric form's share in a fluid particle's pressure gradient
+        self.state = [self.x, self.xs, self.v, self.p, self.kind, self.oid, self.blk, self.vb, self.wet, self.nb, self.gp, self.sym]
         # wall particles behind the first row (all eight lattice neighbours are wall particles), by
         # wall index (layout id - n_fluid): a fluid particle in one of their cells is through the wall
         self.wall_inner = ti.field(ti.i32, max(self.n_wall, 1))
@@ -171,6 +172,7 @@ class ParticleSet:
             self.blk[i] = blk[i]
             self.wet[i] = wet[i]
             self.gp[i] = ti.Vector([gp[i, 0], gp[i, 1]])
+            self.sym[i] = 0.0
 
     def set_gravity(self, g):
         """The body force of u* and of the walls' extrapolated pressure from the next step on."""

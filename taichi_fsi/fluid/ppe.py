@@ -36,8 +36,8 @@ The coupling's mobile-solid term enters as ``solid_term``
 semi-definite part of the operator.
 
 After the solve: P_surf on the SURFACE particles and P = 0 on the other non-unknowns, optional clipping of negative pressure,
-and with ``wall_pressure: adami_strict`` the boundary pressure seen by the gradient re-extrapolated
-from the fluid (Adami et al. 2012), hydrostatic to the wall particle, clamped at 0.
+and the boundary pressure that the gradient's corrected difference sees (``p_hyd``: the solved value moved
+towards the hydrostatic extrapolation from the fluid, :meth:`PressurePoisson.hydrostatic_walls`).
 """
 import numpy as np
 import taichi as ti
@@ -66,7 +66,7 @@ class PressurePoisson:
         self.reg = float(fs.boundary_regularization)
         self.gamma = float(fs.density_invariance)
         self.clip_negative = fs.negative_pressure == "clip"
-        self.wall_extrapolate = fs.wall_pressure == "adami_strict"
+        self.wall_bound = float(fs.gradient.wall_hydrostatic)
         self.w_full, self.sigma0 = full_support_weight(ps.h, ps.dx, ps.eta2)
         self.solid_term = None  # coupling.MobileSolid, set by the coupling before the first step
         self.with_solid = False
@@ -76,6 +76,7 @@ class PressurePoisson:
         self.diag = ti.field(float, n)
         self.p_surf = ti.field(float, n)  # the free surface's Dirichlet value (SURFACE and BLEND particles)
         self.dshift = ti.field(float, n)  # diagonal terms beyond the neighbour sum
+        self.p_hyd = ti.field(float, n)  # BOUNDARY: the pressure the gradient's corrected difference sees
         self.near_fs = ti.field(ti.i32, n)  # free-surface particle or a neighbour of one
         # the rows' neighbours, recorded by assemble and walked by every product; sized for twice the
         # lattice count inside the support at the finest spacing (a row with more uses the grid)
@@ -279,17 +280,22 @@ class PressurePoisson:
             acc.ws += wk
 
     @ti.kernel
-    def extrapolate_walls(self):
-        """wall_pressure: adami_strict. P_w = max((sum_f P_f W_wf + rho g . sum_f (r_w - r_f) W_wf) /
-        sum_f W_wf, 0) on the boundary rows (clamped at 0: above the water line the extrapolation would
-        suck the fluid up)."""
+    def hydrostatic_walls(self):
+        """``p_hyd`` of the boundary rows: the solved P_w moved towards the extrapolation from the fluid
+        (Adami et al. 2012) E_w = max((sum_f P_f W_wf + rho g . sum_f (r_w - r_f) W_wf) / sum_f W_wf, 0)
+        by at most ``wall_hydrostatic`` rho |g| dx. Next to a water line the solved wall column is
+        ~0.6 rho g dx off the hydrostatic value (docs/METHOD.md 7.1); in an impact the two differ by far more
+        and the solve, which holds the water out of the wall, is kept."""
         ps = self.ps
+        bound = self.wall_bound * ps.rho_g[None].norm() * ps.dx
         for i in range(ps.n):
             if self.surf.cls[i] == PClass.BOUNDARY:
                 acc = Ext(pw=0.0, rw=ti.Vector.zero(float, 2), ws=0.0)
                 ps.grid.for_each_neighbor(i, ps.xs[i], self._pair_wallp, acc)
+                ext = 0.0
                 if acc.ws > 0.0:
-                    self.p[i] = ti.max((acc.pw + ps.rho_g[None].dot(acc.rw)) / acc.ws, 0.0)
+                    ext = ti.max((acc.pw + ps.rho_g[None].dot(acc.rw)) / acc.ws, 0.0)
+                self.p_hyd[i] = self.p[i] + ti.min(ti.max(ext - self.p[i], -bound), bound)
 
 
 def full_support_weight(h, dx, eta2):

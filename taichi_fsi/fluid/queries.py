@@ -14,8 +14,8 @@ from .particles import Kind, PClass
 
 @ti.data_oriented
 class FluidQueries:
-    def __init__(self, ps, surf):
-        self.ps, self.surf = ps, surf
+    def __init__(self, ps, surf, ppe):
+        self.ps, self.surf, self.ppe = ps, surf, ppe
         self.bad = ti.field(ti.i32, ())
         self.e_max = ti.field(float, ())
         self._probe_cache = {}
@@ -50,6 +50,8 @@ class FluidQueries:
                 if r < SUPPORT * ps.h:
                     wk = ps.volume(i) * w(r, ps.h)
                     pv = ps.p[i]
+                    if ps.kind[i] == Kind.WALL:
+                        pv = self.ppe.p_hyd[i]  # what the fluid's gradient sees of the wall
                     if mode[m] == 1:
                         pv += ps.rho * ps.g[None].dot(d)  # Adami et al. 2012's wall formula, at the sensor
                     out[m] += wk * pv

@@ -33,19 +33,14 @@ binning and a second walk of the 3x3 cells per step (on the DFSPH case the pass 
 ~1.7 ms); the choice is documented here as METHOD.md asks. Pass A overwrites each row with its pairs inside the support at r^{n+1}, with
 grad W and r (a row's k-th write never passes its k-th read), and pass B walks that list.
 
-Walls (``shifting.dry_walls``): with ``wall`` (the default) every boundary particle counts in div r, L, the
-normal, dr and the Taylor gradients, also the ones the fluid solver marks *dry* (above the water
-line, air for the fluid's own div r and L); a contact-line particle the pressure solve holds at
-P = 0 can then be near surface or interior here and get a shift along its normal. With ``air`` the
-Shifter leaves the dry ones out of every sum, exactly as the fluid does, so both agree on the free
-surface. Nothing then pushes a shift away from a dry wall, so ``shifting.wall_guard`` removes the
-part of a shift that would bring a particle closer than ``wall_guard * dx`` to any boundary
-particle (a third neighbour loop, only when on and only for particles within guard + cap of one,
-which pass B finds among the boundary particles inside the support: the scene check keeps
-``wall_guard dx + max_shift h`` inside 2h).
-The still tank scene sets ``air`` with a guard of 1.1; ``air`` without the guard shifts water pressed
-into a dry corner into the wall row, and the default stays ``wall``, 0 (measurements and commands:
-docs/METHOD.md 7.5).
+Walls: the Shifter leaves the boundary particles that the fluid solver marks *dry* (above the water
+line, air for the fluid's own div r and L) out of every sum, exactly as the fluid does, so both agree on
+the free surface: a contact-line particle the pressure solve holds at P = 0 is free surface here too.
+Counted as walls, they made it near surface or interior and shifted it along its normal, up the wall
+(docs/METHOD.md 7.5). ``shifting.wall_guard`` (off by default) removes the part of a shift that would bring
+a particle closer than ``wall_guard * dx`` to any boundary particle (a third neighbour loop, only when on
+and only for particles within guard + cap of one, which pass B finds among the boundary particles inside
+the support: the scene check keeps ``wall_guard dx + max_shift h`` inside 2h).
 
 The Taylor correction's velocity gradient sees each boundary particle's free-slip velocity of the step
 (``visc.us``, :mod:`.surface`: its own normal velocity, the water's Shepard mean along the wall), the
@@ -94,7 +89,6 @@ class Shifter:
         self.eps = ti.field(float, ())  # the coefficients are fields: they change live (set_coefficients;
         self.D = ti.field(float, ())  # FluidSolver writes them)
         self.chi = float(cfg.fluid_solver.free_surface.threshold)
-        self.dry_air = sc.dry_walls == "air"
         self.guard = float(sc.wall_guard) * fluid.dx
         self._allocated = False
 
@@ -122,11 +116,8 @@ class Shifter:
 
     @ti.func
     def _seen(self, j):
-        """Whether neighbour j takes part in the shift's sums (dry_walls: air leaves dry ones out)."""
-        ok = True
-        if ti.static(self.dry_air):
-            ok = self.f.kind[j] == Kind.FLUID or self.f.wet[j] != 0
-        return ok
+        """Whether neighbour j takes part in the shift's sums (a dry boundary particle is air)."""
+        return self.f.kind[j] == Kind.FLUID or self.f.wet[j] != 0
 
     # ---- pass A ---------------------------------------------------------------------------------
     @ti.func

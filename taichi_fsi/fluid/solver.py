@@ -47,7 +47,7 @@ class FluidSolver:
         pc = cfg.fluid_solver.pcg
         precond = TwoLevel(self.ppe) if pc.preconditioner == "two_level" else Jacobi(self.ppe)
         self.pcg = PCG(self.ppe, precond, pc.tol, pc.max_iter)
-        self.correction = Correction(cfg, ps, self.surface, self.visc)
+        self.correction = Correction(cfg, ps, self.surface, self.ppe, self.visc)
         self.shift = None
         if cfg.shifting.scheme != "none":
             from .shifting import Shifter
@@ -56,7 +56,7 @@ class FluidSolver:
         if ps.moving:
             from .motion import WallMotion
             self.motion = WallMotion(cfg, ps, wall_layout)
-        self.query = FluidQueries(ps, self.surface)
+        self.query = FluidQueries(ps, self.surface, self.ppe)
         self.coupling = None
         from ..motion import PeakSpeed, wall_points
         self.walls = PeakSpeed(wall_points(cfg), cfg.time.end)  # the moving walls' speed, for the time-step rule
@@ -124,10 +124,9 @@ class FluidSolver:
         self.ppe.assemble(dt)
 
     def finish_pressure(self):
-        """Stage 5 (fluid part): P_surf on the surface, P = 0 off the unknowns, the walls' extrapolated pressure."""
+        """Stage 5 (fluid part): P_surf on the surface, P = 0 off the unknowns, the walls' hydrostatic pressure."""
         self.ppe.finish()
-        if self.ppe.wall_extrapolate:
-            self.ppe.extrapolate_walls()
+        self.ppe.hydrostatic_walls()
 
     def step(self, dt: float, t: float = 0.0) -> dict:
         """One projection step of dt from the simulated time t (the moving walls' laws read it). Returns
