@@ -18,8 +18,6 @@ walls:
   paddle:
     shape: {box: {min: [0.02, 0.0], max: [0.05, 0.35]}}
     motion: {sinusoid: {amplitude: [0.005, 0.0], period: 1.0}}
-fluid_solver:
-  pcg: {tol: 1.0e-5}   # at 1.0e-4 the flap's wave at T = 1.0 s reads -8.3 % against Biesel (docs/METHOD.md 7.4)
 probes:
   gauge: {kind: water_level, at: [0.55, 0.0]}
 output: {every: 0.05, field: velocity, snapshots: [3.0]}
