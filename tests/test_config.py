@@ -71,6 +71,8 @@ GATE = SCENES / "dam_break_elastic_gate.yaml"
     "fluid_solver.gradient_kappa=1.0",
     "solids.gate.mass=shape", "probes.gate_tip.extrapolate=true", "solid_solver.kernel_correction=true",
     "fluid_solver.free_surface.blend=row",
+    "fluid_solver.pressure_gradient=corrected_difference", "fluid_solver.wall_pressure=adami_strict",
+    "shifting.dry_walls=air",
 ])
 def test_a_removed_key_is_an_unknown_key_naming_it(override):
     key = override.split("=")[0]
@@ -85,16 +87,6 @@ def test_a_removed_key_is_an_unknown_key_naming_it(override):
 def test_a_key_of_the_removed_coupling_section_is_an_unknown_key_naming_the_section(override):
     msg = _err([override], GATE)
     assert msg.startswith("coupling: unknown key"), msg
-
-
-@pytest.mark.parametrize("override", [
-    "fluid_solver.pressure_gradient=corrected_difference", "fluid_solver.wall_pressure=adami_strict",
-    "shifting.dry_walls=air",
-])
-def test_a_removed_key_of_the_fluid_method_is_an_unknown_key(override):
-    key = override.split("=")[0]
-    msg = _err([override], GATE)
-    assert msg.startswith(f"{key}: unknown key"), msg
 
 
 @pytest.mark.parametrize("override", [

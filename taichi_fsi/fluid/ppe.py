@@ -285,7 +285,7 @@ class PressurePoisson:
         (Adami et al. 2012) E_w = max((sum_f P_f W_wf + rho g . sum_f (r_w - r_f) W_wf) / sum_f W_wf, 0)
         by at most ``wall_hydrostatic`` rho |g| dx. Next to a water line the solved wall column is
         ~0.6 rho g dx off the hydrostatic value (docs/METHOD.md 7.1); in an impact the two differ by far more
-        and the solve, which holds the water out of the wall, is kept."""
+        and the solve, which holds the water out of the wall, is kept. Without gravity p_hyd is the solved P_w."""
         ps = self.ps
         bound = self.wall_bound * ps.rho_g[None].norm() * ps.dx
         for i in range(ps.n):
