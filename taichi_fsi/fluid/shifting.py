@@ -36,8 +36,8 @@ grad W and r (a row's k-th write never passes its k-th read), and pass B walks t
 Walls: the Shifter leaves the boundary particles that the fluid solver marks *dry* (above the water
 line, air for the fluid's own div r and L) out of every sum, exactly as the fluid does, so both agree on
 the free surface: a contact-line particle the pressure solve holds at P = 0 is free surface here too.
-Counted as walls, they made it near surface or interior and shifted it along its normal, up the wall
-(docs/METHOD.md 7.5). ``shifting.wall_guard`` (off by default) removes the part of a shift that would bring
+Counted as walls, they would make it near surface or interior and shift it along its normal, up the
+wall (docs/METHOD.md 7.5). ``shifting.wall_guard`` (off by default) removes the part of a shift that would bring
 a particle closer than ``wall_guard * dx`` to any boundary particle (a third neighbour loop, only when on
 and only for particles within guard + cap of one, which pass B finds among the boundary particles inside
 the support: the scene check keeps ``wall_guard dx + max_shift h`` inside 2h).
