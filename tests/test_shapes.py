@@ -168,7 +168,7 @@ def test_the_cli_check_stops_on_a_probe_outside_the_domain(scene_path):
 # ---- still water over a sloping floor --------------------------------------------------------------------
 L, H, SLOPE, DX = 0.4, 0.2, 0.25, 0.01  # 1:4 floor from depth H at x = 0 to H - L / 4 at x = L
 XS, OFFSETS = (0.1, 0.2, 0.3), (0.5, 1.0, 2.0, 4.0)  # probe x; heights over the slope, in dx
-def _slope_scene(method):
+def _slope_scene():
     """Water at rest over a 1:4 floor: the floor a wall polygon three rows thick under the slope, the water
     a polygon on it (so it starts filled, its lattice the floor's), box walls either side."""
     t = 3 * DX
@@ -182,14 +182,13 @@ def _slope_scene(method):
                      "left": {"shape": {"box": {"min": [-t, 0], "max": [0, 0.3]}}},
                      "right": {"shape": {"box": {"min": [L, SLOPE * L], "max": [L + t, 0.3]}}}},
            "probes": probes, "output": {"frames": False, "video": False}}
-    raw.update(method)
     return build_scene(raw)
 
 
-def _slope_readings(method):
+def _slope_readings():
     """p / (rho g (H - y)) - 1 of each probe over the last half of the run, and the largest speed."""
     from taichi_fsi.simulation import Simulation
-    sim = Simulation(_slope_scene(method), render=False)
+    sim = Simulation(_slope_scene(), render=False)
     assert sim.particle_counts()["fluid"] == 600  # 40 x 20 less the 200 under the slope
     summary = sim.run()
     assert summary["status"] == "ok" and sim.steps >= 200, (summary["status"], sim.steps)
@@ -210,7 +209,7 @@ def test_still_water_over_a_sloping_wall_polygon_stays_hydrostatic():
     0.3 m (depths 10-17 dx) the pressure reads rho g (H - y) within 2 % at every step of the second half
     (P = 0 on the water's top, dx/2 over the top row's centres; measured within -0.62 to -0.14 %), and the
     water stays still: no speed above 2 % of sqrt(g H) (measured 0.99 %)."""
-    rel, speed = _slope_readings({})
+    rel, speed = _slope_readings()
     worst = max(np.abs(r).max() for r in rel.values())
     assert worst < 0.02, {k: round(float(np.abs(r).max()), 4) for k, r in rel.items()}
     assert speed < 0.02 * math.sqrt(G * H), speed
@@ -220,9 +219,9 @@ def test_still_water_over_a_sloping_wall_polygon_stays_hydrostatic():
 UW, UH, UG, UDX = 0.18, 0.12, 5.0, 0.01  # 18 x 12 particles, under a weaker gravity
 
 
-def _user_tank(method):
+def _user_tank():
     """Still water as a user writes it: two blocks side by side filling a tank 0.18 m wide to 0.12 m (12 dx),
-    gravity 5 m/s^2, an open top; the keys of the scene-key table for geometry and water only, plus method."""
+    gravity 5 m/s^2, an open top; the keys of the scene-key table for geometry and water only."""
     raw = {"name": "user_tank", "benchmark": "hydrostatic", "domain": {"min": [-0.1, -0.1], "max": [UW + 0.1, 0.25]},
            "resolution": {"dx": UDX}, "time": {"end": 1.0}, "gravity": [0.0, -UG],
            "fluids": {"left": {"shape": {"box": {"min": [0.0, 0.0], "max": [UW / 2, UH]}}},
@@ -231,7 +230,6 @@ def _user_tank(method):
            "probes": {"p_bottom": {"kind": "pressure", "at": [UW / 2 + UDX / 2, UDX / 2]},
                       "u_max": {"kind": "fluid_max_speed"}},
            "output": {"frames": False, "video": False}}
-    raw.update(method)
     return build_scene(raw)
 
 
@@ -242,7 +240,7 @@ def test_a_users_two_block_tank_under_another_gravity_stays_hydrostatic_to_its_t
     sqrt(g H): the two bottom corner particles keep about g dt into their corner (the shift puts them back
     every step), which is ~cfl h / (sqrt(2) H) of sqrt(g H), 1 % only from ~20 dx deep. Measured: -1.4 %, 0.014 dx, 1.52 %."""
     from taichi_fsi.simulation import Simulation
-    sim = Simulation(_user_tank({}), render=False)
+    sim = Simulation(_user_tank(), render=False)
     assert sim.particle_counts()["fluid"] == 18 * 12
     summary = sim.run()
     assert summary["status"] == "ok", summary["message"]
