@@ -115,6 +115,17 @@ FLOAT_BOUNDS = (Bound("draft_error", "mean draft over the last second against rh
                 Bound("draft_error_periods", "mean draft over the whole bob periods of the last second against "
                       "rho_s / rho_f x its height", scale=PCT, unit=" %"))
 FLOAT_QUICK = ("resolution.dx=0.01",)  # the block 10 spacings tall, its draft 5
+SINK_BOUNDS = (Bound("penetration_max", "the deepest the bottom face went below the floor over the run, in solid "
+                     "spacings (over 1/2: a particle's centre through the floor's face)", hi=0.5),
+               Bound("rest_motion", "the block's largest displacement over the rest (found from the run: its speed "
+                     "under 1 % of its peak to the end)", hi=1.0e-3, scale=MM, unit=" mm"),
+               Bound("rest_gap", "the bottom face's mean height over the floor at rest, in solid spacings (theory: 0)",
+                     hi=0.1, absolute=True),
+               Bound("rest_start", "the rest's start", unit=" s"),
+               Bound("rest_window", "the rest's length", unit=" s"),
+               Bound("t_land", "the landing (the face within 0.1 solid spacing of the floor)", unit=" s"),
+               Bound("sink_speed_max", "the peak sinking speed", unit=" m/s"),
+               Bound("rest_tilt_deg", "the bottom face's largest tilt at rest", unit=" deg"))
 
 
 def _flap(period):
@@ -209,6 +220,9 @@ BENCHMARKS = (
               FLOAT_BOUNDS, quick=FLOAT_QUICK, quick_end=1.0),
     Benchmark("floating_block_E0.5", "floating_block", "as the floating block, E = 0.5 MPa (the soft block)",
               FLOAT_BOUNDS, overrides=("solids.block.material.youngs_modulus=0.5e6",), quick=FLOAT_QUICK, quick_end=1.0),
+    Benchmark("sinking_block", "sinking_block", "a free block of 1.5 times water's density released under still "
+              "water sinks, lands and rests on the floor: its bottom face on the floor's face, no particle through it",
+              SINK_BOUNDS, quick=("resolution.dx=0.008", "resolution.solid_dx=0.004"), quick_end=0.6),
 ) + _wave_makers()
 
 OUTPUT_OFF = ("output.frames=false", "output.video=false")  # figure mirrors and snapshots stay

@@ -35,6 +35,7 @@ COARSE = {
     "wave_maker": {"resolution.dx": 0.015},  # d / dx = 13; its tank's 3 layers inside the 5 cm margin
     "standing_wave": {"resolution.dx": 0.02},  # d / dx = 12.5
     "floating_block": {"resolution.dx": 0.01},  # its draft 5 dx
+    "sinking_block": {"resolution.dx": 0.008, "resolution.solid_dx": 0.004},  # the block 5 dx wide
 }
 MOVING = ["dam_break_gate", "dam_break_lobovsky_gate", "wave_maker"]  # scenes with a moving wall
 # the README's walkthrough scene is a column against the left wall too; its post stays dry for these steps;

@@ -93,7 +93,7 @@ class SceneConfig:
     benchmark: str = opt("none", "which benchmark's metrics and figures the run computes (taichi_fsi/benchmarks/)",
                          choices=("none", "oscillating_plate", "hydrostatic", "dam_break", "dam_break_lobovsky",
                                   "elastic_gate", "elastic_baffle", "wave_maker", "standing_wave",
-                                  "floating_block"))
+                                  "floating_block", "sinking_block", "hydrostatic_plate"))
     gravity: Vec2 = opt([0.0, -9.81], "gravitational acceleration", "m/s^2")
     fluids: Dict[str, FluidBlock] = opt({}, "named fluid blocks; absent or empty: no fluid fields or kernels")
     walls: Dict[str, WallBlock] = opt({}, "named fixed-wall blocks")

@@ -20,7 +20,14 @@ and the forces are the exact gradient of the total contact energy: on a particle
     F_a = -pi_a sum_w V_w grad W_aw                              (walls: no reaction, they are still)
     F_a = -sum_j (pi_a V_j + pi_j V_a) grad W_aj                  (another body's particles j)
 
-so a pair's forces are equal and opposite (momentum is kept) and they never pull. The damping part
+so a pair's forces are equal and opposite (momentum is kept) and they never pull. A body with a friction
+coefficient mu_f (``solids.<name>.friction``) also feels, on each particle pressed into a wall, Coulomb friction
+against its slide v_t (its velocity less the part along grad chi_a, the wall's normal):
+
+    F_t = -min(mu_f |F_a|, m_a |v_t| / dt) v_t / |v_t|,
+
+at most the force that stops the slide in one solid step, so it takes energy out and never drives a particle
+back (a particle held by it is at rest on the wall to within one step's tangential impulse). The damping part
 c dchi/dt is that of the Rayleigh function sum c/2 (dchi/dt)^2: it only takes energy out (clipping pi at 0
 keeps that), and it acts only while a particle is pressed in.
 
@@ -100,6 +107,9 @@ class Contact:
         self.pi_s = ti.field(float, n)
         nb = len(cfg.solids)
         self.kw, self.cw = ti.field(float, nb), ti.field(float, nb)  # per body: k, c of the wall contact
+        self.mu_f = ti.field(float, nb)  # per body: the Coulomb friction coefficient against the walls
+        # friction compiled in only where a body has it (a scene without keeps the frictionless kernels)
+        self.friction_on = self.walls_on and any(s.friction > 0 for s in cfg.solids.values())
         self.ks, self.cs = ti.field(float, nb), ti.field(float, nb)  # of the body contact
         self.chi0_w = self.g0_w = self.chi0_s = self.g0_s = 0.0
         if self.walls_on:
@@ -138,7 +148,8 @@ class Contact:
         if self.bodies_on:  # two energies share the pair's stiffness; the softest body's modulus
             ks = np.full(len(M), self.kappa * M.min() / (4 * self.g0_s ** 2))
             cs = self.zeta * np.sqrt(self.kappa * M.min() * m) / self.g0_s ** 2
-        for f, a in ((self.kw, kw), (self.cw, cw), (self.ks, ks), (self.cs, cs)):
+        mu_f = np.array([s.friction for s in cfg.solids.values()], float)
+        for f, a in ((self.kw, kw), (self.cw, cw), (self.ks, ks), (self.cs, cs), (self.mu_f, mu_f)):
             f.from_numpy(np.asarray(a, float))
 
     # ---- the bodies' bins -----------------------------------------------------------------------
@@ -214,11 +225,30 @@ class Contact:
                 acc.f -= self.vol * (self.pi_s[a] + self.pi_s[b]) * K.grad_w(r, self.h_s)
 
     @ti.func
-    def force_at(self, a):
-        """The contact force on particle a [N/m] from the pressures of pass 1."""
+    def _friction(self, a, fw, dt):
+        """Coulomb friction of the wall on particle a pressed in with the contact force fw (module docstring)."""
+        s = self.s
+        g = self.gchi_w[a]
+        v = s.v[a]
+        vt = v - v.dot(g) / ti.max(g.norm_sqr(), 1e-300) * g
+        speed = vt.norm()
+        f = ti.Vector.zero(float, 2)
+        if speed > 0.0:
+            m = s.rho0[s.block[a]] * self.vol
+            f = -ti.min(self.mu_f[s.block[a]] * fw.norm(), m * speed / dt) / speed * vt
+        return f
+
+    @ti.func
+    def force_at(self, a, dt):
+        """The contact force on particle a [N/m] from the pressures of pass 1 (dt: the solid step, which caps
+        the friction)."""
         f = ti.Vector.zero(float, 2)
         if ti.static(self.walls_on):
-            f -= self.pi_w[a] * self.gchi_w[a]
+            fw = -self.pi_w[a] * self.gchi_w[a]
+            f += fw
+            if ti.static(self.friction_on):
+                if self.pi_w[a] > 0.0:
+                    f += self._friction(a, fw, dt)
         if ti.static(self.bodies_on):
             acc = Force(f=ti.Vector.zero(float, 2))
             self.bgrid.for_each_neighbor(a, self.xb[a], self._pair_force, acc)

@@ -288,7 +288,7 @@ class SolidSolver:
                         acc += self.P[self.nb[k]] @ self.Gr[k]
             acc = acc / rho + self.f_fluid[a] + ti.Vector([gx, gy])  # body force: gravity
             if ti.static(self.contact_on):
-                acc += self.contact.force_at(a) / (rho * self.vol)
+                acc += self.contact.force_at(a, dt) / (rho * self.vol)
             hx = 0.5 * self.xi[blk] * dt
             v = ((1.0 - hx) * self.v[a] + dt * acc) / (1.0 + hx)  # eq. [45]
             self.v[a] = v
