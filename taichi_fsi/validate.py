@@ -126,6 +126,19 @@ SINK_BOUNDS = (Bound("penetration_max", "the deepest the bottom face went below 
                Bound("t_land", "the landing (the face within 0.1 solid spacing of the floor)", unit=" s"),
                Bound("sink_speed_max", "the peak sinking speed", unit=" m/s"),
                Bound("rest_tilt_deg", "the bottom face's largest tilt at rest", unit=" deg"))
+PLATE_BOUNDS = (Bound("deflection_error", "mid-span static deflection (the last third's mean) against clamped-clamped "
+                      "plate theory q L^4 / (384 D), plane strain", hi=0.05, absolute=True, scale=PCT, unit=" %"),
+                Bound("deflection_error_timoshenko", "the same against the theory with Timoshenko's shear, + q L^2 / "
+                      "(8 kappa G t)", hi=0.05, absolute=True, scale=PCT, unit=" %"),
+                Bound("swing", "the deflection's swing over the last third (max - min), over the deflection: settled",
+                      hi=0.02, scale=PCT, unit=" %"),
+                Bound("deflection", "mid-span deflection", scale=MM, unit=" mm"),
+                Bound("w_bending", "q L^4 / (384 D)", scale=MM, unit=" mm"),
+                Bound("shear_fraction", "what Timoshenko's shear adds, over the bending deflection", scale=PCT, unit=" %"),
+                Bound("load_error", "the water's mean vertical load over the last third against its weight rho_f g H L",
+                      scale=PCT, unit=" %"),
+                Bound("deflection_error_periods", "the deflection over the whole periods of the swing left in the last "
+                      "third against q L^4 / (384 D)", scale=PCT, unit=" %"))
 
 
 def _flap(period):
@@ -223,6 +236,11 @@ BENCHMARKS = (
     Benchmark("sinking_block", "sinking_block", "a free block of 1.5 times water's density released under still "
               "water sinks, lands and rests on the floor: its bottom face on the floor's face, no particle through it",
               SINK_BOUNDS, quick=("resolution.dx=0.008", "resolution.solid_dx=0.004"), quick_end=0.6),
+    Benchmark("hydrostatic_plate", "hydrostatic_plate", "an elastic tank floor: a plate clamped at both ends under "
+              "still water (after Fourey et al. 2017) settles at the clamped-clamped plate's static deflection under the "
+              "water's weight and its own",
+              PLATE_BOUNDS, quick=("resolution.solid_dx=0.002",), quick_end=0.15),  # the plate 4 particles thick
+
 ) + _wave_makers()
 
 OUTPUT_OFF = ("output.frames=false", "output.video=false")  # figure mirrors and snapshots stay

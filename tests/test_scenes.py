@@ -36,6 +36,7 @@ COARSE = {
     "standing_wave": {"resolution.dx": 0.02},  # d / dx = 12.5
     "floating_block": {"resolution.dx": 0.01},  # its draft 5 dx
     "sinking_block": {"resolution.dx": 0.008, "resolution.solid_dx": 0.004},  # the block 5 dx wide
+    "hydrostatic_plate": {"resolution.solid_dx": 0.002},  # the plate 4 particles thick
 }
 MOVING = ["dam_break_gate", "dam_break_lobovsky_gate", "wave_maker"]  # scenes with a moving wall
 # the README's walkthrough scene is a column against the left wall too; its post stays dry for these steps;
