@@ -273,3 +273,25 @@ def test_a_runs_sheet_reads_its_frames_range(captured, tmp_path, scene_path):
     sheet = captured[-1][0]
     own = render.shared_limits(render.load_snapshots(tmp_path), render.resolve_field(cfg))
     assert set(_scatter_clims(sheet)) == {rr.crange.limits()} and rr.crange.limits() != own
+
+
+def test_every_label_lies_inside_its_figure(captured, tmp_path, scene_path):
+    """The still tank's figure (an equal-aspect particle panel with its colour bar beside a time series): the
+    trimmed height keeps every text inside the figure, the particle panel's y label too."""
+    from taichi_fsi.benchmarks import hydrostatic
+    cfg, _ = load_scene(scene_path("hydrostatic"))
+    lp = render.layout_snapshot(cfg)
+
+    class Sim:
+        t = 2.0
+
+        def particles(self):
+            return lp
+    t = np.linspace(0.0, 2.0, 50)
+    hydrostatic.figures(tmp_path, cfg, {"t": t, "p_bottom": 2890.0 + 0.0 * t}, Sim(), {})
+    (fig, path), = captured
+    box = fig.bbox
+    out = [tx.get_text() for tx in _drawn_texts(fig)
+           if not (box.x0 - 0.5 <= tx.get_window_extent().x0 and tx.get_window_extent().x1 <= box.x1 + 0.5
+                   and box.y0 - 0.5 <= tx.get_window_extent().y0 and tx.get_window_extent().y1 <= box.y1 + 0.5)]
+    assert not out, (path.name, out)

@@ -164,14 +164,17 @@ def _aspect_axes(fig):
 
 
 def _layout_holds(fig):
-    """Every equal-aspect axes as wide as its layout box (its width still sets its height), and no two
-    of the figure's parts (each axes with its labels, the colour bars, the title) overlapping."""
+    """Every equal-aspect axes as wide as its layout box (its width still sets its height), every part of
+    the figure (each axes with its labels, the colour bars, the title) inside it, and no two overlapping."""
     if not all(ax.get_position().width >= 0.995 * ax.get_position(original=True).width for ax in _aspect_axes(fig)):
         return False
     r = fig.canvas.get_renderer()
     boxes = [ax.get_tightbbox(r) for ax in fig.axes if ax.get_visible()]
     texts = {id(t): t for t in list(fig.texts) + [getattr(fig, "_suptitle", None)] if t is not None}
     boxes += [t.get_window_extent(r) for t in texts.values() if t.get_visible() and t.get_text()]
+    f = fig.bbox
+    if any(b.x0 < f.x0 - 0.5 or b.y0 < f.y0 - 0.5 or b.x1 > f.x1 + 0.5 or b.y1 > f.y1 + 0.5 for b in boxes):
+        return False
     return not any(a.overlaps(b) for i, a in enumerate(boxes) for b in boxes[i + 1:])
 
 
