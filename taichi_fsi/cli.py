@@ -131,8 +131,8 @@ def cmd_run(args):
         except SceneError as e:
             _scene_error(e)
             sys.exit(2)
-    import taichi_fsi
-    taichi_fsi.init(args.arch, args.precision, **({"kernel_profiler": True} if args.kernel_profile else {}))
+    from .runtime import init
+    init(args.arch, args.precision, **({"kernel_profiler": True} if args.kernel_profile else {}))
     from .simulation import Simulation
     out = Path(args.out) if args.out else Path("renders") / cfg.name
     from .output import clear_run
@@ -158,8 +158,8 @@ def _write_kernel_profile(out, cfg, summary):
 
 
 def _resume(args):
-    import taichi_fsi
-    taichi_fsi.init(args.arch, args.precision)
+    from .runtime import init
+    init(args.arch, args.precision)
     from .simulation import Simulation
     try:
         sim = Simulation.resume(args.resume, render=not args.no_render, quiet=args.quiet)
@@ -265,8 +265,8 @@ def cmd_check(args):
 
 def cmd_render(args):
     from .render import render_run_dir
-    import taichi_fsi
-    taichi_fsi.init("cpu", None)
+    from .runtime import init
+    init("cpu", None)
     render_run_dir(Path(args.run_dir), field=args.field, fps=args.fps)
     return 0
 
@@ -345,8 +345,8 @@ def _validate_ablations(args):
 
 def cmd_playground(args):
     cfg, raw = _load(args)
-    import taichi_fsi
-    taichi_fsi.init(args.arch, args.precision)
+    from .runtime import init
+    init(args.arch, args.precision)
     from .playground import run_playground
     try:  # a malformed --at is a scene error, before anything runs
         run_playground(args.scene, args.overrides, frames=args.frames, screenshot=args.screenshot,

@@ -176,7 +176,7 @@ class Simulation:
         """Load a scene file, apply overrides ({"a.b": value} or ["a.b=value"]) and build it.
 
         ti.init must have been called (taichi_fsi.init or the CLI does it)."""
-        from . import ensure_taichi
+        from .runtime import ensure_taichi
         ensure_taichi()
         cfg, raw = load_scene(path, overrides)
         return cls(cfg, raw, **kwargs)

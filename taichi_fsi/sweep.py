@@ -74,8 +74,8 @@ def run_point(scene, overrides, point, out_dir, arch="cpu", precision=None, rend
     import time
     t0 = time.perf_counter()
     try:
-        import taichi_fsi
-        taichi_fsi.init(arch, precision, cpu_max_num_threads=1)
+        from .runtime import init
+        init(arch, precision, cpu_max_num_threads=1)
         from .config import apply_overrides, build_scene, load_raw
         from .simulation import Simulation
         raw = apply_overrides(apply_overrides(load_raw(scene), overrides), point)

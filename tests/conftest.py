@@ -15,9 +15,10 @@ SCENES = ROOT / "scenes"
 def _fresh_runtime():
     import taichi as ti
     import taichi_fsi
-    if taichi_fsi._initialised is not None:
+    from taichi_fsi import runtime
+    if runtime._initialised is not None:
         ti.reset()
-        taichi_fsi._initialised = None
+        runtime._initialised = None
     taichi_fsi.init("cpu", "f64")
 
 

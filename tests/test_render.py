@@ -289,3 +289,29 @@ def test_config_imports_no_solid_module(scene_path):
     code = f"import sys, taichi_fsi.config as c; {solid}; c.load_scene({str(scene_path('oscillating_plate'))!r}); {solid}"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert [ln for ln in out.splitlines() if ln.startswith("solid:")] == ["solid: []", "solid: []"]
+
+
+def test_no_module_imports_the_package_root():
+    """The package's root re-exports the API (``init``, ``Simulation``) and imports ``simulation`` lazily; no module
+    of the package but its entry points (cli, __main__: nothing imports them) imports the root (``from . import x``
+    with x no submodule, ``import taichi_fsi``, ``from taichi_fsi import x``), so the root and its modules form no
+    import cycle."""
+    import ast
+    from pathlib import Path
+
+    import taichi_fsi
+    root = Path(taichi_fsi.__file__).parent
+    subs = {p.stem for p in root.iterdir() if p.suffix == ".py"} | {p.name for p in root.iterdir() if p.is_dir()}
+    bad = []
+    for path in root.rglob("*.py"):
+        if path.relative_to(root).as_posix() in ("__init__.py", "cli.py", "__main__.py"):
+            continue
+        depth = len(path.relative_to(root).parts) - (path.name == "__init__.py")  # the level that names the root
+        for n in ast.walk(ast.parse(path.read_text())):
+            if isinstance(n, ast.ImportFrom):
+                to_root = (n.level == depth and not n.module) or (n.level == 0 and n.module == "taichi_fsi")
+                if to_root and any(a.name not in subs for a in n.names):
+                    bad.append(f"{path.relative_to(root)}:{n.lineno}")
+            if isinstance(n, ast.Import) and any(a.name == "taichi_fsi" for a in n.names):
+                bad.append(f"{path.relative_to(root)}:{n.lineno}")
+    assert not bad, bad
