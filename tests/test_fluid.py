@@ -626,3 +626,47 @@ def test_repeated_projection_of_a_jittered_tank_lets_its_divergence_decay(scene_
     ratio = np.array(rms[1:]) / np.array(rms[:-1])
     assert np.all(ratio[10:] < 1.0), np.round(ratio, 4)
     assert rms[-1] < 0.2 * rms[0], rms
+
+
+def _manufactured_projection(n, U=1e-3, dt=1e-6):
+    """One projection of u* = U grad phi in the tank (walls on three sides, the free surface on top), phi =
+    cos(pi x) sin(a (y_s - y)), a = pi / (2 y_s), y_s the surface particles' row: phi = 0 there (the surface's
+    Dirichlet value, P_surf = 0 from a zero last gradient) and d phi / dn = 0 at the walls, so the exact
+    projection is P = rho U phi / dt and u = 0. Returns (the rms of u left over the rms of u*, the largest pressure
+    error over the largest pressure), over the fluid."""
+    from taichi_fsi.fluid import Kind
+    fs = _tank(n)
+    fs.ps.rebuild()
+    x = fs.ps.x.to_numpy()[:fs.n]
+    fluid = fs.ps.kind.to_numpy()[:fs.n] == int(Kind.FLUID)
+    ys = 1.0 - 0.5 / n
+    a = np.pi / (2 * ys)
+    phi = np.cos(np.pi * x[:, 0]) * np.sin(a * (ys - x[:, 1]))
+    grad = np.stack([-np.pi * np.sin(np.pi * x[:, 0]) * np.sin(a * (ys - x[:, 1])),
+                     -a * np.cos(np.pi * x[:, 0]) * np.cos(a * (ys - x[:, 1]))], axis=1)
+    v = np.where(fluid[:, None], U * grad, 0.0)
+    fs.ps.v.from_numpy(_pad(v, fs.ps.v.shape[0]))
+    fs.ps.p.fill(0.0)
+    fs.ps.gp.fill(0.0)
+    fs.prepare(dt)
+    it, rel, ok = fs.pcg.solve()
+    assert ok, (it, rel)
+    fs.finish_pressure()
+    x_before = fs.ps.x.to_numpy()
+    fs.correction.apply(dt)  # u^{n+1} at r* (dt u moves the particles by 1e-9 m; put back)
+    fs.ps.x.from_numpy(x_before)
+    un = fs.ps.v.to_numpy()[:fs.n][fluid]
+    p, pex = fs.ps.p.to_numpy()[:fs.n][fluid], (fs.rho * U * phi / dt)[fluid]
+    left = np.sqrt(np.mean(np.sum(un ** 2, 1)) / np.mean(np.sum(v[fluid] ** 2, 1)))
+    return left, np.max(np.abs(p - pex)) / np.max(np.abs(pex))
+
+
+@pytest.mark.xfail(strict=True, reason="the wall rows (wall particles as PPE unknowns, docs/METHOD.md 7.1) do not "
+                   "converge: u* left 23 / 17 %, pressure 27 / 21 % off at dx = 1/16, 1/32")
+def test_a_manufactured_projection_with_walls_and_a_free_surface_converges():
+    """The projection of a pure gradient in a tank with walls and a free surface (_manufactured_projection):
+    what it leaves of u* and its pressure error fall with dx (halving dx at least 0.6 x) and are under 10 % at
+    dx = 1/32 (after Negi & Ramachandran 2022's manufactured solutions for boundary conditions)."""
+    (u16, p16), (u32, p32) = _manufactured_projection(16), _manufactured_projection(32)
+    assert u32 < 0.6 * u16 and p32 < 0.6 * p16, (u16, u32, p16, p32)
+    assert u32 < 0.1 and p32 < 0.1, (u32, p32)
