@@ -62,6 +62,15 @@ class PClass(IntEnum):
     DRY = 5  # wall / solid whose fluid neighbours are mostly free surface: Dirichlet P = 0
 
 
+class ShiftClass(IntEnum):
+    """Role of a fluid particle in the shift (METHOD.md 3, Fig. 2), from the same free-surface test as PClass
+    (``Surface.free``) at the shifted positions r^{n+1}; -1 for a boundary particle (not shifted)."""
+    INTERIOR = 0
+    NEAR_SURFACE = 1  # not free surface, a free-surface neighbour closer than h: its normal, tangential shift
+    FREE_SURFACE = 2  # tangential shift only
+    SPLASHED = 3  # free surface with no neighbour: no shift
+
+
 @ti.data_oriented
 class ParticleSet:
     """Owns the integrated state (permuted into cell order at every rebuild) and the neighbour grid."""

@@ -49,23 +49,19 @@ no-slip shear layer under water streaming along it, and every shift off the wall
 the free-slip momentum equation never takes back (docs/METHOD.md 7.5); a lifted gate's 6 m/s would be
 a velocity of the water sliding past it.
 
-Classes are stored in ``cls`` (the :class:`ShiftClass` values) for the renderer's particle-class
-colouring and the detached-particle count.
+Classes are stored in ``cls`` (the :class:`~taichi_fsi.fluid.particles.ShiftClass` values) for the renderer's
+particle-class colouring and the detached-particle count. The free-surface test and the normal are the pressure
+solve's (``Surface.free``: chi = ``fluid_solver.free_surface.threshold``; ``surface.outward_normal``), evaluated
+on the moved particles.
 """
-from enum import IntEnum
-
 import taichi as ti
 
-from .particles import Kind, PClass
+from .particles import Kind, PClass, ShiftClass  # noqa: F401  (ShiftClass: the shift's classes, cls)
+from .surface import outward_normal
 from ..sph_kernel import SUPPORT, grad_w, inverse_or_identity, w
 from ..structs import struct
 
 
-class ShiftClass(IntEnum):
-    INTERIOR = 0
-    NEAR_SURFACE = 1
-    FREE_SURFACE = 2
-    SPLASHED = 3
 
 
 PassA = struct(dr=ti.types.vector(2, float), div_r=float, M=ti.types.matrix(2, 2, float),
@@ -88,7 +84,6 @@ class Shifter:
         self.cap = float(sc.max_shift) * fluid.h
         self.eps = ti.field(float, ())  # the coefficients are fields: they change live (set_coefficients;
         self.D = ti.field(float, ())  # FluidSolver writes them)
-        self.chi = float(cfg.fluid_solver.free_surface.threshold)
         self.guard = float(sc.wall_guard) * fluid.dx
         self._allocated = False
 
@@ -156,12 +151,10 @@ class Shifter:
                 else:  # fickian, Lind et al. 2012: dr = -D grad C, grad C = sum V grad W
                     self.dr[i] = -self.D[None] * acc.gc
                 c = ShiftClass.INTERIOR
-                if acc.div_r < self.chi:
+                if self.surf.free(acc.div_r):  # the pressure solve's rule, at r^{n+1}
                     c = ShiftClass.FREE_SURFACE if acc.nnb > 0 else ShiftClass.SPLASHED
                 self.cls[i] = c
-                gpsi = Lm @ acc.gc  # eq. [28]
-                nrm = gpsi.norm()
-                self.normal[i] = -gpsi / nrm if nrm > 0 else ti.Vector.zero(float, 2)  # eq. [27]
+                self.normal[i] = outward_normal(Lm, acc.gc)
             else:
                 self.cls[i] = -1  # boundary particles are not shifted
                 self.dr[i] = ti.Vector.zero(float, 2)

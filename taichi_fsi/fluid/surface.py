@@ -61,6 +61,12 @@ class Surface:
         self.cell_fluid = ti.field(ti.i32, ps.grid.nx * ps.grid.ny)  # 1: a fluid particle in the cell (geometry)
 
     @ti.func
+    def free(self, div_r):
+        """The free-surface test, eq. [21]: div r under ``free_surface.threshold`` (the pressure solve's SURFACE
+        class at r*, the shift's free surface at r^{n+1}: one rule, evaluated where each acts)."""
+        return div_r < self.threshold
+
+    @ti.func
     def alpha(self, div_r):
         """Free-surface blend coefficient of eq. [21]: 0 below the threshold, 1 above the band."""
         s = ti.min(ti.max((div_r - self.threshold) / ti.max(self.width, 1e-12), 0.0), 1.0)
@@ -132,12 +138,10 @@ class Surface:
             if ti.abs(det) > 0.1:  # near-singular (sparse / splashed): identity
                 Lm = acc.M.inverse()
             self.L[i] = Lm
-            gpsi = Lm @ acc.gs  # eq. [28]
-            nrm = gpsi.norm()
-            self.normal[i] = -gpsi / nrm if nrm > 0 else ti.Vector.zero(float, 2)  # eq. [27]
+            self.normal[i] = outward_normal(Lm, acc.gs)
             if ps.kind[i] == Kind.FLUID:
                 c = PClass.INTERIOR
-                if acc.div_r < self.threshold:
+                if self.free(acc.div_r):
                     c = PClass.SURFACE
                 elif acc.div_r < self.threshold + self.width:
                     c = PClass.BLEND
@@ -232,6 +236,15 @@ class Surface:
                 g = -acc
                 nrm = g.norm()
                 ps.nb[i] = g / nrm if nrm > 1e-12 / ps.h else ti.Vector.zero(float, 2)
+
+
+@ti.func
+def outward_normal(L, gs):
+    """The free surface's outward unit normal, eqs. [27, 28]: n = -L g / |L g|, g = sum_b V_b grad W_ab (zero where
+    g vanishes)."""
+    gpsi = L @ gs
+    nrm = gpsi.norm()
+    return -gpsi / nrm if nrm > 0 else ti.Vector.zero(float, 2)
 
 
 def half_space_kernel_sum(h, dx):
