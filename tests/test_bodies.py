@@ -413,6 +413,45 @@ def test_a_block_sliding_on_the_floor_keeps_its_speed(speed):
         assert abs(p["x"][:, 1].min() - 0.5 * S) < 0.05 * S
 
 
+def _pusher_run(moving, u=0.1, face0=0.027, stop=0.12, end=0.12):
+    """A pusher wall (a box of wall particles 4 mm over the frictionless floor, its face at face0) and the 4 cm block
+    resting 3 mm from it: moving, the pusher runs into the block at u and stops at `stop`; still, the block slides
+    into it at -u. Returns t, the block's mean horizontal velocity and its gap to the pusher's face."""
+    raw = load_raw_dict(_drop_scene(gap=0.0, end=end).cfg)
+    pusher = {"shape": {"box": {"min": [0.015, 0.004], "max": [face0, 0.03]}}}
+    if moving:
+        pusher["motion"] = {"table": {"t": [0.0, stop, stop + 1e-4], "velocity": [[u, 0.0], [u, 0.0], [0.0, 0.0]]}}
+    else:
+        raw["solids"]["block"]["initial_velocity"] = {"uniform": {"value": [-u, 0.0]}}
+    raw["walls"]["pusher"] = pusher
+    sim = Simulation(build_scene(raw), render=False)
+    rows = []
+    while sim.t < sim.cfg.time.end - 1e-12:
+        sim.step()
+        p = sim.particles()["solid"]
+        face = face0 + (u * min(sim.t, stop) if moving else 0.0)
+        rows.append((sim.t, p["v"][:, 0].mean(), p["x"][:, 0].min() - face))
+    return np.array(rows).T
+
+
+def test_a_moving_wall_strikes_a_free_block_as_a_still_wall_would_in_its_own_frame():
+    """Galilean invariance of the contact with a moving wall: a pusher wall running at u = 0.1 m/s into a block at rest
+    on the frictionless floor sends it off at u (1 + e), e the restitution that the same wall, still, gives the block
+    sliding into it at u (its rebound speed e u): within 5 % of u. While they touch, no block particle passes the
+    pusher's face (the lowest x stays more than 0.4 of a spacing off it), e lies in (0, 1] (no energy gained in the
+    wall's frame), and the block leaves the pusher (the gap opens past 1 mm by 0.12 s: not held). Measured: e =
+    0.787, the block off at 0.1786 m/s against u (1 + e) = 0.1787 m/s."""
+    u = 0.1
+    t, vx, gap = _pusher_run(True, u)
+    ts, vs, gs = _pusher_run(False, u)
+    e = vs[-1] / u  # the still wall's restitution
+    assert 0.0 < e <= 1.0 + 1e-3, e
+    hit = (t > 0.07) & (t <= 0.12)
+    assert np.all(np.abs(vx[hit] - u * (1.0 + e)) < 0.05 * u), (vx[hit].mean(), u * (1.0 + e))
+    assert gap.min() > 0.4 * S and gs.min() > 0.4 * S, (gap.min() / S, gs.min() / S)
+    assert gap[t <= 0.12][-1] > 0.001, gap[t <= 0.12][-1]
+
+
 def test_a_block_without_damping_bounces_off_the_floor_elastically():
     """With the contact's damping and the solid's artificial viscosity off, the contact stores and gives back
     the impact: the energy off the floor after the bounce is within 5 % of the impact energy of the energy

@@ -427,7 +427,7 @@ class SolidBlock:
                                  "(those a quarter spacing or more inside it)")
     initial_velocity: Optional[InitialVelocity] = opt(None, "initial velocity field (default: at rest)")
     damping: float = opt(0.0, "Rayleigh mass-proportional damping xi, eq. [45]", "1/s", nonnegative)
-    friction: float = opt(0.0, "Coulomb friction coefficient of the body against the still walls it touches "
+    friction: float = opt(0.0, "Coulomb friction coefficient of the body against the walls it touches "
                           "(solid_solver.contact): a surface particle pressed into a wall and sliding along it feels a "
                           "tangential force against its slide of up to friction x its contact force, never more than "
                           "stops the slide in one solid step (it only takes energy out); 0: frictionless",

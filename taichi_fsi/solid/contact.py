@@ -3,7 +3,7 @@
 A penalty on a smoothed face. Each solid particle a measures how deep it sits in what it may touch by a
 kernel sum, its *contact fraction*
 
-    chi_a = sum_w V_w W(x_a - x_w, h_w)        (the still walls' particles, for a free body's particle)
+    chi_a = sum_w V_w W(x_a - x_w, h_w)        (the walls' particles, still or moving, for a free body's particle)
     chi_a = sum_j V_j W(x_a - x_j, h_s)        (the particles of the other bodies)
 
 which is 1 deep in a wall or body, about 1/2 on its face and falls to 0 one support out: a smooth
@@ -17,7 +17,7 @@ contact energy k (chi_a - chi0)^2 and the contact pressure
 
 and the forces are the exact gradient of the total contact energy: on a particle a of a body,
 
-    F_a = -pi_a sum_w V_w grad W_aw                              (walls: no reaction, they are still)
+    F_a = -pi_a sum_w V_w grad W_aw                              (walls: no reaction, their motion is prescribed)
     F_a = -sum_j (pi_a V_j + pi_j V_a) grad W_aj                  (another body's particles j)
 
 so a pair's forces are equal and opposite (momentum is kept) and they never pull. A body with a friction
@@ -38,9 +38,14 @@ step's limit (dt_S = dt_safety h / c_p). Between bodies the two particles' energ
 softest body's M is taken (a stiff body's M on a light particle would need a shorter step). The damping
 is ``damping`` x the critical 2 sqrt(k_eff m_a).
 
-Who touches what: a free body (no clamp) touches the walls without a motion; any two different bodies
-touch each other. A clamped body takes no wall contact (its clamp sits in a wall). The walls' particles are
-binned once; the bodies' particles are binned on their positions at the last rebuild in cells one skin
+A moving wall (``walls.<name>.motion``) is placed by its law at the start of each fluid step's solid sub-steps
+(``place_moving``) and goes on at its velocity through them (``tick``), and its velocity enters the damping's rate,
+dchi_a/dt = sum_w V_w grad W_aw . (v_a - v_w), and the friction's slide (v_a less the walls' kernel-weighted
+velocity): a paddle pushes a body without pulling it and without stopping it dead.
+
+Who touches what: a free body (no clamp) touches every wall, still or moving; any two different bodies
+touch each other. A clamped body takes no wall contact (its clamp sits in a wall). The still walls' particles
+are binned once; the bodies' particles are binned on their positions at the last rebuild in cells one skin
 (h_s) wider than the support, and the solver rebuilds when a particle has moved half the skin since.
 """
 import math
@@ -52,7 +57,7 @@ from .. import sph_kernel as K
 from ..neighbors import CellGrid
 from ..structs import struct
 
-WallSum = struct(chi=float, g=ti.types.vector(2, float))
+WallSum = struct(chi=float, g=ti.types.vector(2, float), rate=float, wv=ti.types.vector(2, float))
 BodySum = struct(chi=float, rate=float)
 Force = struct(f=ti.types.vector(2, float))
 
@@ -87,12 +92,17 @@ class Contact:
         con = cfg.solid_solver.contact
         self.kappa, self.zeta = float(con.stiffness), float(con.damping)
         free_blocks = [i for i, b in enumerate(cfg.solids.values()) if b.clamp is None]
-        # the still walls' particles (a moving wall's particles move: not here)
+        # the still walls' particles, binned once; the moving walls' particles (few: a paddle, a piston), placed by
+        # their laws once per call of place_moving and walked all
         xw = np.zeros((0, 2))
+        self.moving = []  # (motion, the particles' places at t = 0) of each moving wall
         if walls is not None and walls.n and free_blocks:
             still = [i for i, w in enumerate(cfg.walls.values()) if w.motion is None]
             xw = np.asarray(walls.x, float)[np.isin(walls.block, still)]
-        self.walls_on = bool(len(xw)) and self.kappa > 0
+            self.moving = [(w.motion, np.asarray(walls.x, float)[walls.block == i])
+                           for i, w in enumerate(cfg.walls.values()) if w.motion is not None]
+        self.moving_on = bool(self.moving) and self.kappa > 0
+        self.walls_on = (bool(len(xw)) or self.moving_on) and self.kappa > 0
         self.bodies_on = len(cfg.solids) > 1 and self.kappa > 0
         self.on = self.walls_on or self.bodies_on
         if not self.on:  # a scene of one clamped body: nothing to build
@@ -117,8 +127,8 @@ class Contact:
             self.vol_w = float(cfg.dx) ** 2
             self.chi0_w, self.g0_w = face_fraction(cfg.dx, cfg.h, 0.5 * cfg.solid_dx)
             self.n_wall = len(xw)
-            self.xw = ti.Vector.field(2, float, self.n_wall)
-            self.wgrid = CellGrid(cfg.domain.min, cfg.domain.max, K.SUPPORT * self.h_w, self.n_wall)
+            self.xw = ti.Vector.field(2, float, max(self.n_wall, 1))
+            self.wgrid = CellGrid(cfg.domain.min, cfg.domain.max, K.SUPPORT * self.h_w, max(self.n_wall, 1))
             lo, hi = np.asarray(cfg.domain.min, float), np.asarray(cfg.domain.max, float)
             xw = xw[np.all((xw >= lo) & (xw <= hi), axis=1)]  # wall layers beyond the domain touch nothing
             self.n_wall = len(xw)
@@ -126,6 +136,13 @@ class Contact:
             self.wgrid.build(self.xw, self.n_wall, "wall particle")
             order = self.wgrid.order_numpy(self.n_wall)
             self.xw.from_numpy(np.ascontiguousarray(np.concatenate([xw[order], np.zeros((self.xw.shape[0] - len(xw), 2))])))
+            if self.moving_on:
+                self.n_moving = sum(len(x0) for _, x0 in self.moving)
+                self.xm = ti.Vector.field(2, float, self.n_moving)  # the moving walls' particles and velocities
+                self.vm = ti.Vector.field(2, float, self.n_moving)
+                self.vw = ti.Vector.field(2, float, n)  # the walls' kernel-weighted velocity at a (friction's slide)
+                self.tau = ti.field(float, ())  # the time since they were placed
+                self.place_moving(0.0)
         if self.bodies_on:
             self.chi0_s, self.g0_s = face_fraction(cfg.solid_dx, cfg.solid_h, 0.5 * cfg.solid_dx)
             self.skin = self.h_s
@@ -151,6 +168,23 @@ class Contact:
         mu_f = np.array([s.friction for s in cfg.solids.values()], float)
         for f, a in ((self.kw, kw), (self.cw, cw), (self.ks, ks), (self.cs, cs), (self.mu_f, mu_f)):
             f.from_numpy(np.asarray(a, float))
+
+    def place_moving(self, t: float):
+        """The moving walls' particles at their laws' positions and velocities of time t (``motion.place``; the
+        solid solver places them at the middle of each fluid step's sub-steps)."""
+        if not self.moving_on:
+            return
+        from ..motion import place
+        xs, vs = zip(*(place(m, x0, t) for m, x0 in self.moving))
+        self.xm.from_numpy(np.ascontiguousarray(np.concatenate(xs)))
+        self.vm.from_numpy(np.ascontiguousarray(np.concatenate(vs)))
+        self.tau[None] = 0.0
+
+    @ti.func
+    def tick(self, dt):
+        """The time since place_moving, one solid step on (the moving walls go on at their velocity)."""
+        if ti.static(self.moving_on):
+            self.tau[None] += dt
 
     # ---- the bodies' bins -----------------------------------------------------------------------
     @ti.kernel
@@ -197,10 +231,22 @@ class Contact:
             pw = 0.0
             gw = ti.Vector.zero(float, 2)
             if self.free[a]:
-                acc = WallSum(chi=0.0, g=ti.Vector.zero(float, 2))
+                acc = WallSum(chi=0.0, g=ti.Vector.zero(float, 2), rate=0.0, wv=ti.Vector.zero(float, 2))
                 self.wgrid.for_each_neighbor(a, s.X0[a] + s.u[a], self._pair_wall, acc)
+                rate = acc.g.dot(s.v[a])  # d chi / dt (still walls)
+                if ti.static(self.moving_on):
+                    for j in range(self.n_moving):  # the moving walls' particles: d chi / dt with their velocity
+                        r = s.X0[a] + s.u[a] - self.xm[j] - self.tau[None] * self.vm[j]
+                        if r.norm_sqr() < (K.SUPPORT * self.h_w) ** 2:
+                            wk = self.vol_w * K.w(r.norm(), self.h_w)
+                            gk = self.vol_w * K.grad_w(r, self.h_w)
+                            acc.chi += wk
+                            acc.g += gk
+                            rate += gk.dot(s.v[a] - self.vm[j])
+                            acc.wv += wk * self.vm[j]
+                    self.vw[a] = acc.wv / ti.max(acc.chi, 1e-300)
                 if acc.chi > self.chi0_w:
-                    pw = ti.max(0.0, 2.0 * self.kw[blk] * (acc.chi - self.chi0_w) + self.cw[blk] * acc.g.dot(s.v[a]))
+                    pw = ti.max(0.0, 2.0 * self.kw[blk] * (acc.chi - self.chi0_w) + self.cw[blk] * rate)
                 gw = acc.g
             self.pi_w[a] = pw
             self.gchi_w[a] = gw
@@ -230,6 +276,8 @@ class Contact:
         s = self.s
         g = self.gchi_w[a]
         v = s.v[a]
+        if ti.static(self.moving_on):
+            v -= self.vw[a]  # the slide against the walls' own velocity
         vt = v - v.dot(g) / ti.max(g.norm_sqr(), 1e-300) * g
         speed = vt.norm()
         f = ti.Vector.zero(float, 2)

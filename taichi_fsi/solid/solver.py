@@ -309,6 +309,8 @@ class SolidSolver:
             self._stress_at(a)  # 1. F, P(F)
         for a in range(self.n):
             self._momentum_at(a, dt, gx, gy)  # 2. momentum, update
+        if ti.static(self.contact_on):
+            self.contact.tick(dt)
 
     @ti.kernel
     def _steps_serial(self, dt: float, gx: float, gy: float, nsub: ti.i32):
@@ -320,6 +322,8 @@ class SolidSolver:
                 self._stress_at(a)
             for a in range(self.n):
                 self._momentum_at(a, dt, gx, gy)
+            if ti.static(self.contact_on):
+                self.contact.tick(dt)
 
     @ti.kernel
     def _steps_serial_fresh(self, dt: float, gx: float, gy: float, nsub: ti.i32) -> ti.i32:
@@ -332,6 +336,7 @@ class SolidSolver:
                     self._stress_at(a)
                 for a in range(self.n):
                     self._momentum_at(a, dt, gx, gy)
+                self.contact.tick(dt)
                 self.done[None] += 1
         return self.done[None]
 
@@ -343,6 +348,8 @@ class SolidSolver:
         """nsub central-difference steps of dt_s: one launch for all of them (a body of at most
         SERIAL_PARTICLES particles), else one per step."""
         nsub = int(nsub)
+        if self.contact_on:  # the moving walls' places and velocities at the start of these sub-steps
+            self.contact.place_moving(self.t)
         if self.contact_on and self.contact.bodies_on:  # the body contact's bins are rebuilt as the bodies move
             left = nsub
             while left > 0:
