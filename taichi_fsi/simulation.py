@@ -13,7 +13,7 @@ After each step the probes are sampled, stability is checked, and output is writ
 
 Live keys (``Simulation.set``): the scene keys of ``LIVE_KEYS`` change a running simulation from its
 next step on, without a rebuild or a recompile: the kernels read them from fields the solvers own
-(gravity, viscosity, shifting coefficients, the solids' moduli, densities and damping), or the
+(gravity, viscosity, shifting coefficients, the solids' moduli, densities, damping and friction), or the
 stepper reads them in Python (the time-step rule's keys; the solid's stable step and sub-steps are
 re-derived from the new material by timestep.py's rule). Every other key needs a new Simulation:
 the resolution and the geometry fix the particle counts, which size every field, and the method
@@ -42,7 +42,7 @@ __all__ = ["LIVE_KEYS", "Simulation", "UnstableError", "estimated_limits", "is_l
 LIVE_KEYS = ("gravity", "time.end", "time.cfl", "time.viscous_cfl", "time.force_cfl", "time.dt", "time.dt_max",
              "shifting.eps", "shifting.fickian_D", "fluids.*.dynamic_viscosity", "solids.*.material.density",
              "solids.*.material.youngs_modulus", "solids.*.material.bulk_modulus", "solids.*.material.poisson",
-             "solids.*.material.model", "solids.*.damping")
+             "solids.*.material.model", "solids.*.damping", "solids.*.friction")
 
 
 def is_live_key(key: str) -> bool:

@@ -96,6 +96,23 @@ def test_a_block_sliding_on_a_floor_with_friction_slows_at_mu_g_and_then_stays_p
     assert abs(ymin[stopped].mean() - 0.001) < 0.05 * 0.002  # its lowest row half a spacing over the face
 
 
+def test_friction_is_a_live_key_that_a_frictionless_block_feels_from_the_next_step():
+    """A block sliding frictionless at 0.3 m/s keeps its speed; solids.block.friction set to 0.3 at 0.03 s (live,
+    no rebuild) decelerates it at mu g from there (fitted over 0.05-0.09 s, within 3 %)."""
+    mu, g = 0.3, 9.81
+    sim = _slide(0.0, 0.3, end=0.09)
+    rows = []
+    while sim.t < sim.cfg.time.end - 1e-12:
+        if sim.t >= 0.03 and sim.cfg.solids["block"].friction == 0.0:
+            sim.set("solids.block.friction", mu)
+        sim.step()
+        rows.append((sim.t, sim.particles()["solid"]["v"][:, 0].mean()))
+    t, v = np.array(rows).T
+    assert np.abs(v[(t > 0.01) & (t < 0.03)] - 0.3).max() < 1e-3
+    fit = t > 0.05
+    assert -np.polyfit(t[fit], v[fit], 1)[0] == pytest.approx(mu * g, rel=0.03)
+
+
 def test_a_negative_friction_is_a_scene_error_naming_the_key():
     with pytest.raises(SceneError, match=r"solids\.block\.friction.*>= 0"):
         build_scene({"name": "x", "domain": {"min": [0, 0], "max": [1, 1]}, "resolution": {"dx": 0.01},

@@ -118,8 +118,8 @@ class Contact:
         nb = len(cfg.solids)
         self.kw, self.cw = ti.field(float, nb), ti.field(float, nb)  # per body: k, c of the wall contact
         self.mu_f = ti.field(float, nb)  # per body: the Coulomb friction coefficient against the walls
-        # friction compiled in only where a body has it (a scene without keeps the frictionless kernels)
-        self.friction_on = self.walls_on and any(s.friction > 0 for s in cfg.solids.values())
+        # friction compiled in wherever a free body touches walls (a live key: mu_f = 0 adds an exact zero)
+        self.friction_on = self.walls_on
         self.ks, self.cs = ti.field(float, nb), ti.field(float, nb)  # of the body contact
         self.chi0_w = self.g0_w = self.chi0_s = self.g0_s = 0.0
         if self.walls_on:
