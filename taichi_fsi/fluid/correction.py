@@ -122,6 +122,23 @@ class Correction:
         ps.v[i] = vn
         ti.atomic_max(self.stat[0], vn.norm())
 
+    @ti.func
+    def _gradients(self, i):
+        """Both forms' sums of fluid particle i (G^sym, G^cd) and its nearest boundary and fluid distances."""
+        ps = self.ps
+        acc = Grad(g=ti.Vector.zero(float, 2), gc=ti.Vector.zero(float, 2), rmin=self.contact * ps.dx, dmin=10.0)
+        ps.pairs.for_each_pair(i, ps.xs[i], ps.grid, self._pair_gradp, self._pair_gradp_grid, acc)
+        return acc
+
+    @ti.func
+    def _gradient(self, i, acc, sym):
+        """grad P of particle i at symmetric share sym (kept in ps.sym and ps.gp)."""
+        ps = self.ps
+        ps.sym[i] = sym
+        g = sym * acc.g + (1.0 - sym) * acc.gc
+        ps.gp[i] = g
+        return g
+
     @ti.kernel
     def _correct_advect(self, dt: float):
         ps = self.ps
@@ -129,15 +146,10 @@ class Correction:
         self.stat[1] = 0.0
         for i in range(ps.n):
             if ps.kind[i] == Kind.FLUID:
-                acc = Grad(g=ti.Vector.zero(float, 2), gc=ti.Vector.zero(float, 2), rmin=self.contact * ps.dx,
-                           dmin=10.0)
-                ps.pairs.for_each_pair(i, ps.xs[i], ps.grid, self._pair_gradp, self._pair_gradp_grid, acc)
+                acc = self._gradients(i)
                 sym = ti.min(ti.max((self.d_cd - acc.dmin) / (self.d_cd - self.d_sym), 0.0), 1.0)
-                sym = ti.max(sym, ps.sym[i] - self.decay)
-                ps.sym[i] = sym
-                acc.g = sym * acc.g + (1.0 - sym) * acc.gc
-                ps.gp[i] = acc.g
-                vn = self.visc.us[i] - dt / ps.rho * acc.g  # eq. [18]
+                g = self._gradient(i, acc, ti.max(sym, ps.sym[i] - self.decay))
+                vn = self.visc.us[i] - dt / ps.rho * g  # eq. [18]
                 self._guard_advect(i, vn, acc.rmin < self.contact * ps.dx, dt)
 
     @ti.kernel
@@ -146,16 +158,12 @@ class Correction:
         ps = self.ps
         for i in range(ps.n):
             if ps.kind[i] == Kind.FLUID:
-                acc = Grad(g=ti.Vector.zero(float, 2), gc=ti.Vector.zero(float, 2), rmin=self.contact * ps.dx,
-                           dmin=10.0)
-                ps.pairs.for_each_pair(i, ps.xs[i], ps.grid, self._pair_gradp, self._pair_gradp_grid, acc)
+                acc = self._gradients(i)
                 sym = 0.0
                 if ti.static(self.sym_at_solid):
                     if acc.dmin <= 0.0:  # a solid neighbour: the load's symmetric pairs
                         sym = 1.0
-                ps.sym[i] = sym
-                g = sym * acc.g + (1.0 - sym) * acc.gc
-                ps.gp[i] = g
+                g = self._gradient(i, acc, sym)
                 self.un[i] = self.visc.us[i] - dt / ps.rho * g  # eq. [18]
                 self.guard[i] = 1 if acc.rmin < self.contact * ps.dx else 0
 
