@@ -1,4 +1,5 @@
-"""Shared pieces of the FSI benchmarks (gate, baffle): reference curves and RMS against them."""
+"""Shared pieces of the FSI benchmarks: reference curves and RMS against them (gate, baffle), whole periods of a
+swing (floating block, plate)."""
 import numpy as np
 
 from ..reference import listing, load
@@ -73,3 +74,18 @@ def live_plot(folder, probe, cfg, probes):
     if col in probes:
         curves_.append((f"{probe} u_x (this run)", probes["t"], 1000 * np.asarray(probes[col]), "run"))
     return {"xlabel": "t [s]", "ylabel": f"{probe} u_x [mm]", "curves": curves_}
+
+
+def whole_periods(t, w):
+    """(the slice of samples, the mean period) of the whole periods of w's swing about its mean: from the first to the
+    last crossing of the mean in one direction (the first sample at or above it going up, below it going down),
+    whichever direction spans longer; None with fewer than two crossings in either. A mean over a fraction of a
+    period more than a whole number is biased by that fraction; over the slice it is not."""
+    c = w - w.mean()
+    up = np.flatnonzero((c[:-1] < 0) & (c[1:] >= 0)) + 1
+    down = np.flatnonzero((c[:-1] >= 0) & (c[1:] < 0)) + 1
+    spans = [k for k in (up, down) if len(k) >= 2]
+    if not spans:
+        return None
+    k = max(spans, key=lambda k: t[k[-1]] - t[k[0]])
+    return slice(k[0], k[-1]), float((t[k[-1]] - t[k[0]]) / (len(k) - 1))

@@ -19,6 +19,8 @@ import math
 
 import numpy as np
 
+from ._fsi_common import whole_periods
+
 LAST = 1.0  # s: the averaging window at the end of the run
 
 
@@ -78,14 +80,9 @@ def metrics(cfg, probes, sim):
     out["load_mean"] = float(load[last].mean())
     out["load_error"] = out["load_mean"] / weight - 1.0
     out["averaged_from_s"] = float(t[last][0])
-    tl, c = t[last], draft[last] - out["draft_mean"]
-    up = np.flatnonzero((c[:-1] < 0) & (c[1:] >= 0)) + 1  # the first sample at or above the mean
-    down = np.flatnonzero((c[:-1] >= 0) & (c[1:] < 0)) + 1
-    spans = [k for k in (up, down) if len(k) >= 2]
-    if spans:
-        k = max(spans, key=lambda k: tl[k[-1]] - tl[k[0]])  # the longer run of whole periods
-        whole = slice(k[0], k[-1])
-        out["bob_period"] = float((tl[k[-1]] - tl[k[0]]) / (len(k) - 1))
+    wp = whole_periods(t[last], draft[last])
+    if wp is not None:
+        whole, out["bob_period"] = wp
         out["draft_error_periods"] = float(draft[last][whole].mean()) / d_th - 1.0
         out["load_error_periods"] = float(load[last][whole].mean()) / weight - 1.0
     return out

@@ -28,6 +28,8 @@ vertical load over the window against the water's weight), ``load_mean``, ``wate
 """
 import numpy as np
 
+from ._fsi_common import whole_periods
+
 WINDOW = 1.0 / 3.0  # the static deflection: the mean over this last fraction of the run
 KAPPA = 5.0 / 6.0  # Timoshenko's shear coefficient of a rectangular section
 
@@ -72,19 +74,6 @@ def series(cfg, probes):
             np.asarray(probes[f"{force}_fy"], float))
 
 
-def _whole_periods(t, w):
-    """The mean of w over the whole periods of its swing about its mean (the first to the last crossing in one
-    direction, the longer of the two), None with fewer than two crossings in either direction."""
-    c = w - w.mean()
-    up = np.flatnonzero((c[:-1] < 0) & (c[1:] >= 0)) + 1
-    down = np.flatnonzero((c[:-1] >= 0) & (c[1:] < 0)) + 1
-    spans = [k for k in (up, down) if len(k) >= 2]
-    if not spans:
-        return None
-    k = max(spans, key=lambda k: t[k[-1]] - t[k[0]])
-    return float(w[k[0]:k[-1]].mean())
-
-
 def metrics(cfg, probes, sim):
     th = theory(cfg)
     wb, ws = th["w_bending"], th["w_shear"]
@@ -99,9 +88,9 @@ def metrics(cfg, probes, sim):
     out["deflection_error"] = wm / wb - 1.0
     out["deflection_error_timoshenko"] = wm / (wb + ws) - 1.0
     out["swing"] = float(np.ptp(w[last]) / abs(wm)) if wm else float("inf")
-    wp = _whole_periods(t[last], w[last])
+    wp = whole_periods(t[last], w[last])
     if wp is not None:
-        out["deflection_error_periods"] = wp / wb - 1.0
+        out["deflection_error_periods"] = float(w[last][wp[0]].mean()) / wb - 1.0
     out["load_mean"] = float(load[last].mean())
     out["load_error"] = -out["load_mean"] / th["water_weight"] - 1.0
     return out
