@@ -3,7 +3,7 @@ the defaults on the benchmarks that show what the choice is for (``ablations.md`
 
 Each entry of ``ABLATIONS`` names one choice of docs/METHOD.md, the scene keys that undo or vary it
 (``overrides``, passed to every run of the entry after the benchmark's own) and the benchmarks of
-``validate.BENCHMARKS`` it is measured on. The defaults' runs are made once for every benchmark an entry
+``bounds.BENCHMARKS`` it is measured on. The defaults' runs are made once for every benchmark an entry
 names; the report gives each bounded metric of the default and of the variant side by side, with the bound,
 and the command of each run. docs/METHOD.md points at an entry by its name (``ablations.md#<name>``).
 """
@@ -59,14 +59,14 @@ ABLATIONS = (
 
 def _default_runs(chosen):
     """The benchmarks the chosen entries name, each once, in BENCHMARKS order."""
-    from .validate import BENCHMARKS
+    from .bounds import BENCHMARKS
     names = {n for a in chosen for n in a.benchmarks}
     return [b for b in BENCHMARKS if b.name in names]
 
 
 def check_registry():
     """Every entry names known benchmarks and unique names (a ValueError naming the first that does not)."""
-    from .validate import BENCHMARKS
+    from .bounds import BENCHMARKS
     known = {b.name for b in BENCHMARKS}
     seen = set()
     for a in ABLATIONS:
@@ -119,7 +119,7 @@ def run_ablations(out=None, jobs=1, names=None, precision="f64", log=print):
 
 
 def _cell(run, check):
-    from .validate import value_text
+    from .bounds import value_text
     if run["status"] != "ok":
         return f"{run['status']}: {run.get('message', '')[:60]}"
     mark = {"pass": "", "falls short": " (misses)", "no value": " (no value)"}.get(check["status"], "")

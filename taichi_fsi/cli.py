@@ -172,8 +172,8 @@ def _resume(args):
 
 
 def _bounds(cfg, summary):
-    """The validation's checks of a shipped benchmark scene's metrics (validate.BENCHMARKS), or None."""
-    from .validate import benchmark_of_scene, judge
+    """The validation's checks of a shipped benchmark scene's metrics (bounds.BENCHMARKS), or None."""
+    from .bounds import benchmark_of_scene, judge
     b = benchmark_of_scene(cfg.name)
     if b is None or summary["status"] != "ok" or not isinstance(summary.get("metrics"), dict):
         return None, []
@@ -182,7 +182,7 @@ def _bounds(cfg, summary):
 
 def _metric_lines(summary, checks):
     """One line a metric: in its unit, rounded; a bounded one with its bound and whether it is met."""
-    from .validate import value_text
+    from .bounds import value_text
     by = {c["metric"]: c for c in checks}
     lines = []
     for k, v in summary["metrics"].items():
@@ -203,7 +203,7 @@ def _metric_lines(summary, checks):
 def result_line(cfg, out, summary, checks):
     """The run's last line: its status, and for a benchmark scene how many of its bounds it misses and which.
     A run that finished while missing bounds reads 'ok (run finished) - N of M bounds missed: ...'."""
-    from .validate import value_text
+    from .bounds import value_text
     where = (f"{cfg.name} t = {summary['sim_time']:.4g} s in {summary['steps']} steps, "
              f"{summary['wall_time_s']:.1f} s wall -> {out}")
     bounded = [c for c in checks if c["bounded"]]

@@ -72,7 +72,7 @@ def run_stress(out=None, only=None, quick=False, log=print):
 def _bounds(s, bounds):
     """'metric value <= bound met|missed; ...' of the case's bounds ({metric: bound on its size}) on its summary's
     metrics, each judged as validate judges a bound ('' without)."""
-    from .validate import Bound
+    from .bounds import Bound
     out = []
     metrics = (s or {}).get("metrics", {})
     for key, hi in bounds.items():

@@ -315,3 +315,22 @@ def test_no_module_imports_the_package_root():
             if isinstance(n, ast.Import) and any(a.name == "taichi_fsi" for a in n.names):
                 bad.append(f"{path.relative_to(root)}:{n.lineno}")
     assert not bad, bad
+
+
+def test_no_module_over_500_lines_and_no_class_over_400():
+    """The package's layout stays readable: every module under 500 lines, every class under 400 (a module that
+    grows past them is split by what its parts do, as validate.py's benchmark registry went to bounds.py)."""
+    import ast
+    from pathlib import Path
+
+    import taichi_fsi
+    root = Path(taichi_fsi.__file__).parent
+    long_modules, long_classes = [], []
+    for path in root.rglob("*.py"):
+        text = path.read_text()
+        if len(text.splitlines()) > 500:
+            long_modules.append(f"{path.relative_to(root)}: {len(text.splitlines())}")
+        for n in ast.walk(ast.parse(text)):
+            if isinstance(n, ast.ClassDef) and n.end_lineno - n.lineno + 1 > 400:
+                long_classes.append(f"{path.relative_to(root)}:{n.name}: {n.end_lineno - n.lineno + 1}")
+    assert not long_modules and not long_classes, (long_modules, long_classes)
