@@ -4,6 +4,10 @@
 # deep in a tank 0.8 m wide. It plunges to about twice its draft, bobs and settles: Archimedes' principle gives the
 # draft rho_s / rho_f x its height = 50 mm and a vertical fluid load equal to its weight rho_s g W H = 98.1 N/m.
 # (The water's box may overlap a body: it is filled around it, so the same scene placed at its draft needs no notch.)
+# The tank's ends are damping zones 0.2 m wide (damping_zones): the waves the block's bob sends out die there, as
+# they would leave for open water, instead of coming back from the walls; a closed tank of this size keeps the block
+# bobbing 42 mm (crest to trough) after 3 s, and its last-second mean draft 7 % short; at rate 10 it bobs 11 mm
+# (draft -2.7 %), at 20 3 mm (+0.2 %): `--set damping_zones.left.rate=10 --set damping_zones.right.rate=10`.
 # A square block of this density would roll over (its metacentric height is negative); this one, twice as wide as
 # tall, floats upright (metacentric height 0.042 m).
 # taichi_fsi/benchmarks/floating_block.py reads the draft from the gauges by the side walls less the block's bottom
@@ -18,6 +22,9 @@ fluids:
   water: {shape: {box: {min: [0.0, 0.0], max: [0.8, 0.25]}}, density: 1000.0, dynamic_viscosity: 1.0e-3}
 walls:
   tank: {shape: {box_outline: {min: [0.0, 0.0], max: [0.8, 0.5]}}, open_top: true}
+damping_zones:                  # the velocity relaxed to rest by exp(-rate s^2 dt) a step, s from 0 to 1 across a zone
+  left: {start: [0.2, 0.0], end: [0.0, 0.0], rate: 20.0}
+  right: {start: [0.6, 0.0], end: [0.8, 0.0], rate: 20.0}
 solids:
   block:
     shape: {box: {min: [0.3, 0.255], max: [0.5, 0.355]}}   # 5 mm above the water

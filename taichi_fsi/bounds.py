@@ -194,7 +194,8 @@ BENCHMARKS = (
                Bound("t_max_ux", "time of that peak", lo=0.22, hi=0.26, unit=" s")),
               quick=("resolution.dx=0.006", "resolution.solid_dx=0.003"), quick_end=0.3, perturbed=JITTERED),
     Benchmark("floating_block_E5", "floating_block", "Archimedes: a free block of half water's density released "
-              "5 mm above still water floats at the draft rho_s / rho_f of its height, the water carrying its weight",
+              "5 mm above still water (a tank with absorbing ends) floats at the draft rho_s / rho_f of its height, the "
+              "water carrying its weight",
               FLOAT_BOUNDS, quick=FLOAT_QUICK, quick_end=1.0),
     Benchmark("floating_block_E0.5", "floating_block", "as the floating block, E = 0.5 MPa (the soft block)",
               FLOAT_BOUNDS, overrides=("solids.block.material.youngs_modulus=0.5e6",), quick=FLOAT_QUICK, quick_end=1.0),

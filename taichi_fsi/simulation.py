@@ -55,6 +55,8 @@ def planned_stages(cfg: SceneConfig):
     s = []
     if cfg.has_fluid:
         s.append("fluid")
+        if cfg.damping_zones:
+            s.append("damping")
         if cfg.shifting.scheme != "none":
             s.append("shifting")
     if cfg.has_solid:

@@ -2,6 +2,7 @@
 sections it holds come from ``bodies`` and ``solvers``."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Dict, List, Optional
 
@@ -39,6 +40,24 @@ class Probe:
             raise SceneError(f"{path}.at: a fluid_force probe takes no at (it sums over its body)")
         if self.method != "shepard" and self.kind != "pressure":
             raise SceneError(f"{path}.method: {self.method!r} applies to pressure probes only, not {self.kind}")
+
+
+@dataclass(frozen=True)
+class DampingZone:
+    """A band of the domain where the fluid's velocity is relaxed to rest: an absorbing end of a tank, so that
+    waves leave the scene as they would leave for open water instead of reflecting from a wall."""
+    start: Vec2 = req("a point on the band's inner edge, where the damping is 0 (the edge is the line through it "
+                      "normal to end - start)", "m")
+    end: Vec2 = req("a point on the band's outer edge, where the damping reaches rate; beyond that edge it stays at "
+                    "rate", "m")
+    rate: float = req("the largest damping rate sigma: each fluid step multiplies a fluid particle's velocity by "
+                      "exp(-sigma dt), sigma = rate s^2 with s the particle's distance past the inner edge over "
+                      "|end - start| (at most 1); zones that overlap add their sigma", "1/s", positive)
+
+    def validate(self, path):
+        if math.hypot(self.end[0] - self.start[0], self.end[1] - self.start[1]) == 0.0:
+            raise SceneError(f"{path}.end = {list(self.end)}: equals start; the band needs a width (end - start "
+                             f"points from its inner edge out)")
 
 
 RENDER_FIELDS = ("auto", "pressure", "velocity", "particle_class", "sigma_xx", "sigma_yy", "von_mises",
@@ -101,6 +120,8 @@ class SceneConfig:
     fluid_solver: FluidSolverConfig = opt(None, "ISPH solver options")
     shifting: ShiftingConfig = opt(None, "particle shifting")
     solid_solver: SolidSolverConfig = opt(None, "TLSPH solver options")
+    damping_zones: Dict[str, DampingZone] = opt({}, "named bands where the fluid's velocity is relaxed to rest "
+                                                "(absorbing tank ends); absent or empty: no damping")
     probes: Dict[str, Probe] = opt({}, "named probes written to probes.csv")
     output: OutputConfig = opt(None, "output files")
     stability: StabilityConfig = opt(None, "run-time stability checks")
@@ -109,6 +130,8 @@ class SceneConfig:
         """The rules between a body's keys and the resolution: one fluid density; each clamp piece holds a
         particle of its body's lattice, and a mirror clamp's pieces each lie against one face of the body
         with an image for every particle near that face (geometry.mirror_partners)."""
+        if self.damping_zones and not self.fluids:
+            raise SceneError(f"damping_zones.{next(iter(self.damping_zones))}: the scene has no fluid to damp")
         densities = [(n, b.density) for n, b in self.fluids.items()]
         for n, rho in densities[1:]:
             if rho != densities[0][1]:

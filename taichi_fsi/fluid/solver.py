@@ -12,7 +12,8 @@ With r^n, u^n the state at the start of a step of dt:
 4. PCG, warm-started from the last pressure                                      :mod:`.pcg`, :mod:`.coarse`
 5. P_surf and P = 0 off the unknowns, and the coupling's load on the solid       :mod:`.ppe`, :mod:`taichi_fsi.coupling`  eqs. [21, 47]
 6. correct ``u^{n+1} = u* - dt/rho grad P`` and advect                           :mod:`.correction` eqs. [7-10, 18, 19]
-7. particle shifting                                                             :mod:`.shifting`   METHOD.md 3
+7. the damping zones' relaxation of the velocity (scenes with damping_zones)    :mod:`.damping`
+8. particle shifting                                                             :mod:`.shifting`   METHOD.md 3
 
 Solid particles are a moving boundary of the same particle set; the coupling (built by the stepper)
 attaches itself with :meth:`FluidSolver.couple`.
@@ -36,7 +37,8 @@ from .viscosity import Viscosity
 
 class FluidSolver:
     """The fluid's state and its step. ``ps`` (particles), ``surface``, ``visc``, ``ppe``, ``pcg``,
-    ``correction``, ``shift`` (None without shifting) and ``query`` are its stages."""
+    ``correction``, ``damping`` (None without damping zones), ``shift`` (None without shifting) and ``query``
+    are its stages."""
 
     def __init__(self, cfg, fluid_layout, wall_layout, solid=None):
         self.cfg = cfg
@@ -48,6 +50,10 @@ class FluidSolver:
         precond = TwoLevel(self.ppe) if pc.preconditioner == "two_level" else Jacobi(self.ppe)
         self.pcg = PCG(self.ppe, precond, pc.tol, pc.max_iter)
         self.correction = Correction(cfg, ps, self.surface, self.ppe, self.visc)
+        self.damping = None
+        if cfg.damping_zones:
+            from .damping import DampingZones
+            self.damping = DampingZones(cfg, ps)
         self.shift = None
         if cfg.shifting.scheme != "none":
             from .shifting import Shifter
@@ -152,6 +158,8 @@ class FluidSolver:
             self.coupling.load()  # eq. [47], held over the solid's sub-steps
         t3 = time.perf_counter()
         self.correction.apply(dt)
+        if self.damping is not None:
+            self.damping.apply(dt)
         if self.shift is not None:
             self.shift.apply(dt)
         ti.sync()
