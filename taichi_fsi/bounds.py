@@ -86,6 +86,8 @@ SINK_BOUNDS = (Bound("penetration_max", "the deepest the bottom face went below 
                      "under 1 % of its peak to the end)", hi=1.0e-3, scale=MM, unit=" mm"),
                Bound("rest_gap", "the bottom face's mean height over the floor at rest, in solid spacings (theory: 0)",
                      hi=0.1, absolute=True),
+               Bound("wall_penetration_checks", "the stability checks that found a fluid particle through the "
+                     "floor's first row (one squeezed out under the landing block)", hi=0),
                Bound("rest_start", "the rest's start", unit=" s"),
                Bound("rest_window", "the rest's length", unit=" s"),
                Bound("t_land", "the landing (the face within 0.1 solid spacing of the floor)", unit=" s"),

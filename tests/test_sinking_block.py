@@ -1,6 +1,8 @@
 """The sinking block (scenes/sinking_block.yaml, taichi_fsi/benchmarks/sinking_block.py) and the wall friction
 that holds it (solids.<name>.friction): the metrics on columns whose answer is known, Coulomb's law on a block
 sliding on the floor, and the shipped scene, coarse and short, against its bounds."""
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
@@ -44,7 +46,8 @@ def test_the_rest_starts_where_the_speed_stays_under_its_threshold_and_the_metri
     t = np.linspace(0.0, 1.0, 2001)
     bounce = np.where((t > 0.2) & (t < 0.3), 0.2 * sdx * np.sin(np.pi * (t - 0.2) / 0.1), 0.0)
     face = np.where(t < 0.2, 0.05 - 0.25 * t, 0.0) - bounce + np.where(t >= 0.3, 0.01 * sdx, 0.0)
-    m = sb.metrics(cfg, _probes(cfg, t, face), None)
+    clean, squeezed = SimpleNamespace(wall_penetration_checks=0), SimpleNamespace(wall_penetration_checks=3)
+    m = sb.metrics(cfg, _probes(cfg, t, face), clean)
     assert m["rest_start"] == pytest.approx(0.3, abs=1e-3)
     assert m["penetration_max"] == pytest.approx(0.2, rel=1e-3)
     assert m["rest_gap"] == pytest.approx(0.01, rel=1e-6) and m["rest_motion"] < 1e-12
@@ -52,6 +55,8 @@ def test_the_rest_starts_where_the_speed_stays_under_its_threshold_and_the_metri
     assert m["sink_speed_max"] == pytest.approx(0.25, rel=1e-3)
     b = next(x for x in BENCHMARKS if x.name == "sinking_block")
     assert all(c["status"] == "pass" for c in judge(b, m) if c["bounded"])
+    m3 = sb.metrics(cfg, _probes(cfg, t, face), squeezed)  # a fluid particle through the floor: not a clean landing
+    assert {c["metric"]: c["status"] for c in judge(b, m3)}["wall_penetration_checks"] == "falls short"
     creep = sb.metrics(cfg, _probes(cfg, t, np.where(t < 0.2, 0.05 - 0.25 * t, -0.0025 * (t - 0.2))), None)
     assert "rest_start" not in creep and "rest_motion" not in creep
     slide = 0.15 + np.clip(t - 0.3, 0.0, None) * 0.0015 / 0.7  # 2.1 mm/s: under 1 % of 0.25 m/s
@@ -135,5 +140,5 @@ def test_the_shipped_scene_coarse_sinks_lands_and_rests_on_the_floor_within_its_
     assert 0.2 < m["t_land"] < 0.35, m
     assert m["rest_window"] > 0.2, m
     checks = {c["metric"]: c for c in judge(b, m)}
-    for name in ("penetration_max", "rest_motion", "rest_gap"):
+    for name in ("penetration_max", "wall_penetration_checks", "rest_motion", "rest_gap"):
         assert checks[name]["status"] == "pass", (name, m)

@@ -18,7 +18,8 @@ largest distance of the inner probe from where it was at the rest's start, over 
 face's mean height over the floor over the rest, in solid spacings; 0 is the theory), ``rest_gap_mm``,
 ``rest_tilt_deg`` (the largest tilt of the face over the rest), ``sink_speed_max`` (the peak speed, m/s),
 ``t_land`` (the first sample with the face within a tenth of a solid spacing of the floor) and
-``net_weight`` ((rho_s - rho_f) |g| W H, N/m).
+``net_weight`` ((rho_s - rho_f) |g| W H, N/m); from the run's stability checks, ``wall_penetration_checks``
+(the checks that found a fluid particle through a wall's first row: one squeezed out under the landing block).
 """
 import numpy as np
 
@@ -99,6 +100,8 @@ def rest_start(t, c):
 def metrics(cfg, probes, sim):
     y_floor, net, _, _ = theory(cfg)
     out = {"net_weight": net, "floor": y_floor}
+    if sim is not None:  # a fluid particle squeezed through the floor under the landing block
+        out["wall_penetration_checks"] = int(sim.wall_penetration_checks)
     t, ys, c, tilt, load = series(cfg, probes)
     if len(t) == 0:
         return out

@@ -37,7 +37,9 @@ velocity). Boundary pairs are left to the no-penetration guard below.
 
 A fluid particle closer than ``contact_distance`` to a boundary particle loses the velocity component
 towards it (a kinematic no-penetration guard: one constraint per boundary neighbour, so that a corner,
-where the nearest particle's direction is diagonal, does not let the other wall through); inside that
+where the nearest particle's direction is diagonal, does not let the other wall through; a solid body's
+neighbours first, the walls' last, so that a particle caught between a landing body and a wall is held out
+of the wall, which the body's contact stops too); inside that
 distance it also moves back out by 5 % of the overlap per step (Baumgarte-style), else the predictor's
 dt u^n lets it creep into a dry corner by ~0.01 dx per step and finally slip between the wall
 particles. It matters at the contact line, where the pressure, hence the wall's push, is ~0.
@@ -47,7 +49,7 @@ import taichi as ti
 from .particles import Kind
 from ..structs import struct
 Grad = struct(g=ti.types.vector(2, float), gc=ti.types.vector(2, float), rmin=float, dmin=float)
-Guard = struct(s=float, v=ti.types.vector(2, float))
+Guard = struct(s=float, v=ti.types.vector(2, float), kind=ti.i32)
 DS = struct(v=ti.types.vector(2, float), tau=float)
 
 
@@ -61,6 +63,7 @@ class Correction:
         gr = fs.gradient
         self.d_sym, self.d_cd, self.decay = float(gr.symmetric_below), float(gr.difference_above), float(gr.decay)
         self.contact = float(fs.contact_distance)
+        self.with_solid = ps.n_solid > 0
         self.ds = gr.form.startswith("difference_ds")
         self.sym_at_solid = gr.form == "difference_ds"  # difference_ds_everywhere: G^cd next to a solid too
         self.d_ds = float(gr.ds_distance)
@@ -97,7 +100,7 @@ class Correction:
     @ti.func
     def _pair_guard(self, i, j, acc: ti.template()):
         ps = self.ps
-        if ps.kind[j] != Kind.FLUID:
+        if ps.kind[j] == acc.kind:
             rab = ps.xs[i] - ps.xs[j]
             r = rab.norm()
             dc = self.contact * 0.5 * (ps.dx + ti.sqrt(ps.volume(j)))  # mean spacing of the pair
@@ -114,7 +117,10 @@ class Correction:
         r^{n+1} (eq. [19]) and the step's largest speed and acceleration."""
         ps = self.ps
         if guarded:
-            gd = Guard(s=dt, v=vn)
+            gd = Guard(s=dt, v=vn, kind=int(Kind.SOLID))
+            if ti.static(self.with_solid):  # the bodies first, the walls last: a wall's constraint holds
+                ps.grid.for_each_neighbor(i, ps.xs[i], self._pair_guard, gd)
+            gd.kind = int(Kind.WALL)
             ps.grid.for_each_neighbor(i, ps.xs[i], self._pair_guard, gd)
             vn = gd.v
         ps.x[i] += 0.5 * dt * (ps.v[i] + vn)  # eq. [19]
