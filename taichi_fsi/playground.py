@@ -217,14 +217,15 @@ class Playground:
 
     # ---- the view ---------------------------------------------------------------------------------
     def _composer(self, field):
-        from .render.fields import ColourRange, physical_range
+        from .render.fields import ColourRange, damping_bands, physical_range
         from .render.frame import FrameComposer, particle_count
         if field not in self._composers:
             cfg = self.sim.cfg
             (x0, y0), (x1, y1) = cfg.domain.min, cfg.domain.max
             self._composers[field] = FrameComposer((x0, y0, x1, y1), FRAME_W, field, cfg.dx, title=cfg.name,
                                                    capacity=particle_count(self.sim.particles()),
-                                                   has_solid=cfg.has_solid)
+                                                   has_solid=cfg.has_solid,
+                                                   bands=damping_bands(cfg, (x0, y0, x1, y1)))
             self._ranges[field] = ColourRange(field, physical_range(cfg, field))
         return self._composers[field]
 

@@ -334,3 +334,42 @@ def test_no_module_over_500_lines_and_no_class_over_400():
             if isinstance(n, ast.ClassDef) and n.end_lineno - n.lineno + 1 > 400:
                 long_classes.append(f"{path.relative_to(root)}:{n.name}: {n.end_lineno - n.lineno + 1}")
     assert not long_modules and not long_classes, (long_modules, long_classes)
+
+
+def _zoned(zones):
+    from taichi_fsi.config import build_scene
+    return build_scene({"name": "z", "domain": {"min": [0.0, 0.0], "max": [1.0, 0.5]}, "resolution": {"dx": 0.05},
+                        "time": {"end": 0.1}, "fluids": {"w": {"shape": {"box": {"min": [0.2, 0.1],
+                                                                                  "max": [0.4, 0.3]}}}},
+                        "damping_zones": zones})
+
+
+def test_a_damping_zones_band_is_the_extents_part_past_its_inner_edge():
+    """In the extent [0, 1] x [0, 0.5]: a zone along -x from x = 0.2 is the strip x < 0.2 (0.1 m^2); a diagonal
+    one from (0.8, 0) towards (1, 0.2) is the trapezoid x + y >= 0.8, 0.2 wide at y = 0 and 0.7 at y = 0.5
+    (0.225 m^2); one wholly outside the extent draws nothing."""
+    extent = (0.0, 0.0, 1.0, 0.5)
+    area = lambda p: 0.5 * abs(np.dot(p[:, 0], np.roll(p[:, 1], 1)) - np.dot(p[:, 1], np.roll(p[:, 0], 1)))
+    (strip,) = render.damping_bands(_zoned({"a": {"start": [0.2, 0.3], "end": [0.0, 0.3], "rate": 5.0}}), extent)
+    assert strip[:, 0].min() == 0.0 and strip[:, 0].max() == pytest.approx(0.2) and area(strip) == pytest.approx(0.1)
+    (corner,) = render.damping_bands(_zoned({"b": {"start": [0.8, 0.0], "end": [1.0, 0.2], "rate": 5.0}}), extent)
+    assert area(corner) == pytest.approx(0.225)
+    assert render.damping_bands(_zoned({"c": {"start": [1.5, 0.0], "end": [2.0, 0.0], "rate": 5.0}}), extent) == []
+
+
+def test_a_frame_tints_the_damping_zone_behind_the_particles_and_nothing_else():
+    """The strip x < 0.2 m of a 1 m wide frame: its background pixels are ZONE_TINT, the rest white; a particle
+    inside the strip keeps its own colour."""
+    from taichi_fsi.render.frame import FrameComposer
+    cfg = _zoned({"a": {"start": [0.2, 0.0], "end": [0.0, 0.0], "rate": 5.0}})
+    extent = (0.0, 0.0, 1.0, 0.5)
+    c = FrameComposer(extent, 500, "pressure", 0.05, bands=render.damping_bands(cfg, extent))
+    parts = {"fluid": {"x": np.array([[0.1, 0.25]]), "p": np.array([0.0]), "v": np.zeros((1, 2))}}
+    img = c.rasterise(parts, (0.0, 1.0))
+    cols = (np.arange(c.wr) + 0.5) / c.scale  # each column's x
+    tinted = (img == render.ZONE_TINT).all(axis=2)
+    white = (img == render.BACKGROUND).all(axis=2)
+    assert tinted[:, cols < 0.195].mean() > 0.97 and not tinted[:, cols > 0.205].any()
+    assert white[:, cols > 0.205].all()
+    row, col = int(0.25 * c.scale), int(0.1 * c.scale)  # the particle's centre
+    assert not tinted[row, col] and not white[row, col]

@@ -121,7 +121,8 @@ class SceneConfig:
     shifting: ShiftingConfig = opt(None, "particle shifting")
     solid_solver: SolidSolverConfig = opt(None, "TLSPH solver options")
     damping_zones: Dict[str, DampingZone] = opt({}, "named bands where the fluid's velocity is relaxed to rest "
-                                                "(absorbing tank ends); absent or empty: no damping")
+                                                "(absorbing tank ends; frames and sheets draw them as pale blue bands); absent "
+                                                "or empty: no damping")
     probes: Dict[str, Probe] = opt({}, "named probes written to probes.csv")
     output: OutputConfig = opt(None, "output files")
     stability: StabilityConfig = opt(None, "run-time stability checks")

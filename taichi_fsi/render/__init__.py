@@ -30,9 +30,9 @@ Modules (each imports only those above it):
 """
 from ..output import flatten_state, unflatten_state
 from .fields import (BACKGROUND, CLAMP_GREY, CLASS_COLOURS, CLASS_NAMES, DISC_RADIUS, FIELD_CMAPS,
-                     FIELD_LABELS, FLUID_FLAT, FONT, SIGNED_FIELDS, SOLID_FLAT, STYLE, WALL_GREY, ColourRange,
-                     class_legend_handles, cmap_lut, colour_limits, coloured_values, field_values, nice_ceil,
-                     physical_range, physical_scale, range_top, resolve_field, snapshots_limits, unit_scale,
+                     FIELD_LABELS, FLUID_FLAT, FONT, SIGNED_FIELDS, SOLID_FLAT, STYLE, WALL_GREY, ZONE_TINT,
+                     ColourRange, class_legend_handles, cmap_lut, colour_limits, coloured_values, damping_bands,
+                     field_values, nice_ceil, physical_range, physical_scale, range_top, resolve_field, snapshots_limits, unit_scale,
                      use_style)
 from .figures import (add_colorbar, draw_particles, field_panels, legend_outside, new_figure, save_figure,
                       shared_limits, snapshot_sheet)
@@ -42,7 +42,8 @@ from .run import (RunRenderer, frame_cost, frame_extent, layout_snapshot, load_s
 
 __all__ = [
     "BACKGROUND", "CLAMP_GREY", "CLASS_COLOURS", "CLASS_NAMES", "DISC_RADIUS", "FIELD_CMAPS",
-    "FIELD_LABELS", "FLUID_FLAT", "FONT", "SIGNED_FIELDS", "SOLID_FLAT", "STYLE", "WALL_GREY", "ColourRange",
+    "FIELD_LABELS", "FLUID_FLAT", "FONT", "SIGNED_FIELDS", "SOLID_FLAT", "STYLE", "WALL_GREY", "ZONE_TINT",
+    "ColourRange", "damping_bands",
     "class_legend_handles", "cmap_lut", "colour_limits", "coloured_values", "field_values", "nice_ceil",
     "physical_range", "physical_scale", "range_top", "resolve_field", "snapshots_limits", "unit_scale", "use_style",
     "add_colorbar", "draw_particles", "field_panels", "legend_outside", "new_figure", "save_figure",

@@ -43,12 +43,33 @@ CLAMP_GREY = (90, 90, 90)
 FLUID_FLAT = (110, 170, 230)
 SOLID_FLAT = (140, 86, 75)  # brown: in none of the fluid colormaps nor the class colours
 BACKGROUND = (255, 255, 255)
+ZONE_TINT = (226, 236, 246)  # a damping zone's band behind the particles: pale blue, under every colour drawn
 DISC_RADIUS = 0.6  # splat radius in dx (>= 4 px per dx): a little over dx/2, a lattice reads as a body
 SOLID_OVERLAY_CMAP = "YlOrRd"  # a solid field drawn beside a fluid field (sheets): apart from viridis and plasma
 FONT = "DejaVu Sans"  # one family for every figure and frame: text, mathtext and the frames' time stamp
 STYLE = {"font.family": "sans-serif", "font.sans-serif": [FONT], "mathtext.fontset": "dejavusans",
          "axes.titlesize": 10, "figure.titlesize": 11, "legend.fontsize": 8}
 RANGE_QUANTILE = 0.99  # the colour range reads the 99th percentile of |value|, not a lone spike
+
+
+def damping_bands(cfg, extent):
+    """Each damping zone's band (``damping_zones``: from its inner edge, through start normal to end - start,
+    outwards) clipped to EXTENT (x0, y0, x1, y1): a list of (k, 2) polygons in metres, drawn as ZONE_TINT."""
+    x0, y0, x1, y1 = extent
+    out = []
+    for z in cfg.damping_zones.values():
+        e = np.subtract(z.end, z.start, dtype=float)
+        poly, kept = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], float), []
+        side = (poly - z.start) @ e
+        for k in range(4):  # the rectangle cut by the half-plane side >= 0 (Sutherland-Hodgman, one edge)
+            a, b, sa, sb = poly[k], poly[(k + 1) % 4], side[k], side[(k + 1) % 4]
+            if sa >= 0:
+                kept.append(a)
+            if (sa >= 0) != (sb >= 0):
+                kept.append(a + (b - a) * sa / (sa - sb))
+        if len(kept) >= 3:
+            out.append(np.array(kept))
+    return out
 
 
 def use_style():

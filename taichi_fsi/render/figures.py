@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from .fields import (CLAMP_GREY, CLASS_COLOURS, CLASS_NAMES, FIELD_CMAPS, FIELD_LABELS, FLUID_FLAT,
-                     SOLID_FLAT, SOLID_OVERLAY_CMAP, WALL_GREY, class_legend_handles, coloured_values,
+                     SOLID_FLAT, SOLID_OVERLAY_CMAP, WALL_GREY, ZONE_TINT, class_legend_handles, coloured_values,
                      field_values, snapshots_limits, unit_scale, use_style)
 
 use_style()
@@ -275,12 +275,13 @@ def _figure_keys(fig, axes, field, limits, solid_field, solid_limits):
 
 
 def snapshot_sheet(path, snapshots, field, dx, ncols=3, titles=None, extent=None, vmin=None, vmax=None,
-                   panel_width=3.2, suptitle=None, dpi=130, solid_field=None, scale=None):
+                   panel_width=3.2, suptitle=None, dpi=130, solid_field=None, scale=None, bands=()):
     """One figure of several particle snapshots as panels with one shared colour range and colour bar
     below them (paper Fig. 7: gate snapshots every 0.04 s). snapshots: list of particle dicts (or
     (parts, t)); titles default to "t = ... s" when times are given. The range: vmin / vmax, else the
     colour range rule over the snapshots (`scale` the field's physical scale). `solid_field` colours
-    the solid too, with its own shared range and a second colour bar. Returns the path written."""
+    the solid too, with its own shared range and a second colour bar; `bands` (polygons in metres, the damping
+    zones: fields.damping_bands) are drawn behind the particles in ZONE_TINT. Returns the path written."""
     items = [s if isinstance(s, tuple) else (s, None) for s in snapshots]
     if not items:
         raise ValueError("snapshot_sheet: no snapshots")
@@ -306,6 +307,9 @@ def snapshot_sheet(path, snapshots, field, dx, ncols=3, titles=None, extent=None
                        solid_field=solid_field, solid_vmin=None if slim is None else slim[0],
                        solid_vmax=None if slim is None else slim[1])
         drawn.append(ax)
+        for poly in bands:
+            from matplotlib.patches import Polygon
+            ax.add_patch(Polygon(poly, closed=True, facecolor=np.array(ZONE_TINT) / 255.0, edgecolor="none", zorder=0))
         title = titles[k] if titles is not None else (f"t = {t:.2f} s" if t is not None else None)
         if title:
             ax.set_title(title, fontsize=9)

@@ -10,8 +10,8 @@ import taichi as ti
 
 from .. import output as io
 from .fields import (BACKGROUND, CLAMP_GREY, CLASS_COLOURS, DISC_RADIUS, FIELD_CMAPS, FIELD_LABELS, FONT,
-                     FLUID_FLAT, SOLID_FLAT, WALL_GREY, class_legend_handles, cmap_lut, field_values, unit_scale,
-                     use_style)
+                     FLUID_FLAT, SOLID_FLAT, WALL_GREY, ZONE_TINT, class_legend_handles, cmap_lut, field_values,
+                     unit_scale, use_style)
 
 
 # ---- the Taichi rasteriser ----------------------------------------------------------------------
@@ -133,7 +133,7 @@ class FrameComposer:
 
     LEFT, RIGHT, TOP, BOTTOM = 84, 118, 34, 48
 
-    def __init__(self, extent, width, field, dx, title="", capacity=1, has_solid=False):
+    def __init__(self, extent, width, field, dx, title="", capacity=1, has_solid=False, bands=()):
         x0, y0, x1, y1 = [float(v) for v in extent]
         self.extent = (x0, y0, x1, y1)
         self.field = field
@@ -157,6 +157,7 @@ class FrameComposer:
         d_px = dx * self.scale  # particle spacing in pixels
         # a few pixels per particle: discs that cover the lattice (r >= d / sqrt 2), else a moire of gaps
         self.radius = max((DISC_RADIUS if d_px >= 4.0 else 0.72) * d_px, 0.5)
+        self.bands = self._band_mask(bands)  # the damping zones' pixels (ZONE_TINT where no particle is)
         self.raster = Rasteriser(self.wr, self.hr, capacity)
         self.raster.set_cmap(FIELD_CMAPS.get(field))
         self.template = None
@@ -164,6 +165,19 @@ class FrameComposer:
         self._limits = None
         self._font = None
         self.timings = {"raster": 0.0, "compose": 0.0, "chrome": 0.0}
+
+    def _band_mask(self, bands):
+        """(hr, wr) bool: the raster's pixels whose centres lie in one of the bands (polygons in metres), or None."""
+        if not len(bands):
+            return None
+        from matplotlib.path import Path
+        x0, _, _, y1 = self.extent
+        cols, rows = np.meshgrid(np.arange(self.wr) + 0.5, np.arange(self.hr) + 0.5)
+        pts = np.column_stack([x0 + cols.ravel() / self.scale, y1 - rows.ravel() / self.scale])
+        inside = np.zeros(len(pts), bool)
+        for poly in bands:
+            inside |= Path(poly).contains_points(pts)
+        return inside.reshape(self.hr, self.wr)
 
     # the chrome (drawn once per colour range)
     def _draw_chrome(self, limits):
@@ -251,6 +265,8 @@ class FrameComposer:
             if n:
                 r.splat(s, n, mode, *rgb, vmin, vmax, x0, y1, self.scale, self.radius)
         out = r.img.to_numpy()
+        if self.bands is not None:  # the damping zones behind the particles
+            out[self.bands & (out == BACKGROUND).all(axis=2)] = ZONE_TINT
         self.timings["raster"] += time.perf_counter() - t0
         return out
 

@@ -9,8 +9,8 @@ import numpy as np
 
 from .. import output as io
 from ..output import flatten_state, unflatten_state
-from .fields import (FIELD_LABELS, ColourRange, coloured_values, physical_range, physical_scale, range_top,
-                     resolve_field, colour_limits)
+from .fields import (FIELD_LABELS, ColourRange, colour_limits, coloured_values, damping_bands, physical_range,
+                     physical_scale, range_top, resolve_field)
 from .figures import snapshot_sheet
 from .frame import FrameComposer, VideoWriter, particle_count, write_png
 
@@ -82,7 +82,8 @@ class RunRenderer:
             cap = self.capacity or particle_count(parts)
             self.composer = FrameComposer(frame_extent(self.cfg), self.cfg.output.image_width, self.field,
                                           self.cfg.dx, title=self.cfg.name, capacity=cap,
-                                          has_solid=self.cfg.has_solid)
+                                          has_solid=self.cfg.has_solid,
+                                          bands=damping_bands(self.cfg, frame_extent(self.cfg)))
         return self.composer
 
     def render(self, parts, t):
@@ -187,7 +188,8 @@ class RunRenderer:
                 snapshot_sheet(self.out_dir / "snapshots" / "sheet.png", snaps, self.field, self.cfg.dx,
                                ncols=math.ceil(len(snaps) / math.ceil(len(snaps) / 5)),
                                suptitle=f"{self.cfg.name}: {FIELD_LABELS[self.field][2]}", vmin=lo, vmax=hi,
-                               scale=physical_scale(self.cfg, self.field))
+                               scale=physical_scale(self.cfg, self.field),
+                               bands=damping_bands(self.cfg, frame_extent(self.cfg)))
                 info["sheet"] = "snapshots/sheet.png"
             figs = figures(self.out_dir, self.cfg, sim.probe_arrays(), sim, summary) if figures is not None else []
             summary["figures"] = [str(Path(f).relative_to(self.out_dir)) for f in figs]
