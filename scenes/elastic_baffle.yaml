@@ -18,8 +18,6 @@ solids:
     clamp: {box: {min: [0.286, -0.0096], max: [0.298, 0.0]}}
     clamp_condition: mirror          # U = 0 on the floor face itself (docs/METHOD.md 7.6)
     material: {density: 2500, youngs_modulus: 1.0e6, poisson: 0.0}
-fluid_solver:
-  pcg: {tol: 1.0e-5}   # at 1.0e-4 one of four jittered starts goes unstable (docs/METHOD.md 7.4)
 probes:
   baffle_tip: {kind: solid_point, body: baffle, at: [0.286, 0.08]}   # the top upstream corner
 output:
