@@ -370,7 +370,8 @@ class Playground:
         for name, s in cfg.solids.items():
             E, rho = s.material.E, s.material.density
             slider(f"solids.{name}.material.youngs_modulus", f"{name}: E [MPa]", 0.1 * E / 1e6, 5 * E / 1e6, E, 1e6)
-            slider(f"solids.{name}.material.density", f"{name}: density [kg/m^3]", 0.25 * rho, 4 * rho, rho)
+            slider(f"solids.{name}.material.density", f"{name}: density [t/m^3]", 0.25 * rho / 1e3, 4 * rho / 1e3, rho,
+                   1e3)  # in t/m^3, as E in MPa: the value fits the panel
         if cfg.has_fluid:
             slider("pull_grip", "hand grip [1/s]", 0.0, 400.0, self.pull_grip)
         dx = cfg.dx
