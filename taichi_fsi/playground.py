@@ -99,6 +99,7 @@ class Playground:
         self.pull_u = (0.0, 0.0)
         self._pull_t = 0.0
         self.paused = False
+        self._dragging = False  # the left button held in the view: the hand follows the cursor
         self.status = ""
         self.frames = 0
         # [(T, key, value)] of --at, applied in order as the run reaches each T; the scene keys at T <= 0
@@ -426,10 +427,14 @@ class Playground:
                 elif e.key == "rebuild":
                     self.rebuild(float(self.s_dx.value) / 1000.0)
                 elif e.key == ti.GUI.LMB and self.sim.fluid is not None:
-                    self.hand(self._to_domain(*gui.get_cursor_pos()))
-            elif e.type == ti.GUI.RELEASE and e.key == ti.GUI.LMB:
+                    at = self._to_domain(*gui.get_cursor_pos())
+                    self._dragging = at is not None
+                    if at is not None:
+                        self.hand(at)
+            elif e.type == ti.GUI.RELEASE and e.key == ti.GUI.LMB and self._dragging:
+                self._dragging = False
                 self.hand(None)
-        if self.pull_at is not None:  # the hand follows the cursor while the button is held
+        if self._dragging:  # the hand follows the cursor while the button is held; a scripted hand stays put
             self.hand(self._to_domain(*gui.get_cursor_pos()) or self.pull_at)
 
     # ---- the loop ---------------------------------------------------------------------------------

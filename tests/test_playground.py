@@ -191,6 +191,45 @@ def test_the_hand_drags_the_fluid_near_it_along_with_it(falling):
     pg.apply("gravity", [0.0, -9.81])
 
 
+class _Window:
+    """The window's input as _events reads it: queued (type, key) events and a cursor (0..1, origin bottom left)."""
+
+    def __init__(self, cursor):
+        self.cursor, self.queue = cursor, []
+
+    def get_events(self):
+        out, self.queue = [type("Event", (), {"type": t, "key": k})() for t, k in self.queue], []
+        return out
+
+    def get_cursor_pos(self):
+        return self.cursor
+
+
+def test_the_hand_follows_the_cursor_only_while_the_button_is_held_and_a_scripted_hand_stays_put(falling):
+    """A scripted hand (--at T pull=[x, y]) stays where the script put it whatever the cursor does over the view;
+    a press of the left button in the view grabs the hand there, it follows the cursor while held, and lets go on
+    release."""
+    import taichi as ti
+    pg = falling
+    saved, gui = (pg.gui, pg.ti), _Window((0.2, 0.5))
+    pg.gui, pg.ti = gui, ti
+    pg.apply("pull", [0.1, 0.05])
+    for _ in range(3):
+        pg._events()
+    assert pg.pull_at == (0.1, 0.05)  # the cursor sits over the view, no button: the script's hand
+    gui.queue.append((ti.GUI.PRESS, ti.GUI.LMB))
+    pg._events()
+    grabbed = pg._to_domain(0.2, 0.5)
+    assert grabbed is not None and pg.pull_at == pytest.approx(grabbed)
+    gui.cursor = (0.25, 0.5)
+    pg._events()
+    assert pg.pull_at == pytest.approx(pg._to_domain(0.25, 0.5)) and pg.pull_at[0] > grabbed[0]
+    gui.queue.append((ti.GUI.RELEASE, ti.GUI.LMB))
+    pg._events()
+    assert pg.pull_at is None
+    pg.gui, pg.ti = saved
+
+
 def test_a_saved_scene_reruns_to_the_same_probes(tmp_path):
     """Start values (--at 0) in the playground, then `save`: Simulation.from_scene on the saved file runs to
     the same probes, bit for bit."""
