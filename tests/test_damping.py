@@ -47,6 +47,30 @@ def test_water_past_a_zone_falls_to_its_terminal_speed_and_water_before_it_falls
     assert f["v"][damped, 1].mean() == pytest.approx(exact, rel=0.03)
 
 
+def test_the_damping_grows_as_the_square_of_the_depth_into_the_zone():
+    """A zone 10 m wide from x = -4 m: the blocks at x = 0.025 and 1.025 m lie 0.4025 and 0.5025 of its width
+    in, so their rates are 20 s^2 = 3.24 and 5.05 1/s (the block's 5 cm changes s by 0.005: nearly one rate per
+    block); each block's speed follows the step's recurrence at its centre's rate to 1 %, and a rate linear in s
+    (8.05 / 10.05 1/s) would miss it by far."""
+    from taichi_fsi.simulation import Simulation
+    rate, g = 20.0, 9.81
+    raw = _falling_blocks({"wide": {"start": [-4.0, 0.0], "end": [6.0, 0.0], "rate": rate}})
+    sim = Simulation(build_scene(raw), raw, render=False)
+    dts = []
+    while sim.t < 0.2 - 1e-9:
+        t0 = sim.t
+        sim.step()
+        dts.append(sim.t - t0)
+    f = sim.fluid.snapshot()["fluid"]
+    for lo, hi in ((0.0, 0.05), (1.0, 1.05)):
+        block = (f["x"][:, 0] > lo - 0.05) & (f["x"][:, 0] < hi + 0.05)
+        sigma = rate * ((0.5 * (lo + hi) + 4.0) / 10.0) ** 2
+        stepped = 0.0
+        for dt in dts:
+            stepped = (stepped - g * dt) * math.exp(-sigma * dt)
+        assert f["v"][block, 1].mean() == pytest.approx(stepped, rel=0.01)
+
+
 @pytest.mark.parametrize("zone, message", [
     ({"z": {"start": [0.5, 0.0], "end": [0.5, 0.0], "rate": 20.0}}, "damping_zones.z.end = [0.5, 0.0]: equals start"),
     ({"z": {"start": [0.5, 0.0], "end": [0.6, 0.0], "rate": 0.0}}, "damping_zones.z.rate = 0.0: must be > 0"),

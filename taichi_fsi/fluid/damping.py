@@ -29,17 +29,10 @@ def zone_constants(cfg):
     return tuple(out)
 
 
-def damping_rate(zones, x, y) -> float:
-    """sigma at the point (x, y) [1/s]: the kernel's rule in plain Python (tests, figures)."""
-    sigma = 0.0
-    for sx, sy, ax, ay, rate in zones:
-        s = min(max((x - sx) * ax + (y - sy) * ay, 0.0), 1.0)
-        sigma += rate * s * s
-    return sigma
-
-
 @ti.data_oriented
 class DampingZones:
+    """The scene's zones as constants of one kernel over the fluid particles (``apply``, after the correction)."""
+
     def __init__(self, cfg, ps):
         self.ps = ps
         self.zones = zone_constants(cfg)
