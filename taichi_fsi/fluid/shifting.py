@@ -56,12 +56,10 @@ on the moved particles.
 """
 import taichi as ti
 
-from .particles import Kind, PClass, ShiftClass  # noqa: F401  (ShiftClass: the shift's classes, cls)
+from .particles import Kind, PClass, ShiftClass
 from .surface import outward_normal
 from ..sph_kernel import SUPPORT, grad_w, inverse_or_identity, w
 from ..structs import struct
-
-
 
 
 PassA = struct(dr=ti.types.vector(2, float), div_r=float, M=ti.types.matrix(2, 2, float),

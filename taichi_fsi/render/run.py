@@ -68,6 +68,7 @@ class RunRenderer:
         self._snap_next = 0
         self._snap_checked = False
         self.crange = ColourRange(self.field, physical_range(cfg, self.field), fixed=colour_range)
+        self.bands = damping_bands(cfg, frame_extent(cfg))  # the damping zones, drawn in frames and the sheet
         self.composer = None
         self.video = None
         self.capacity = capacity
@@ -83,7 +84,7 @@ class RunRenderer:
             self.composer = FrameComposer(frame_extent(self.cfg), self.cfg.output.image_width, self.field,
                                           self.cfg.dx, title=self.cfg.name, capacity=cap,
                                           has_solid=self.cfg.has_solid,
-                                          bands=damping_bands(self.cfg, frame_extent(self.cfg)))
+                                          bands=self.bands)
         return self.composer
 
     def render(self, parts, t):
@@ -189,7 +190,7 @@ class RunRenderer:
                                ncols=math.ceil(len(snaps) / math.ceil(len(snaps) / 5)),
                                suptitle=f"{self.cfg.name}: {FIELD_LABELS[self.field][2]}", vmin=lo, vmax=hi,
                                scale=physical_scale(self.cfg, self.field),
-                               bands=damping_bands(self.cfg, frame_extent(self.cfg)))
+                               bands=self.bands)
                 info["sheet"] = "snapshots/sheet.png"
             figs = figures(self.out_dir, self.cfg, sim.probe_arrays(), sim, summary) if figures is not None else []
             summary["figures"] = [str(Path(f).relative_to(self.out_dir)) for f in figs]

@@ -171,7 +171,7 @@ class Contact:
 
     def place_moving(self, t: float):
         """The moving walls' particles at their laws' positions and velocities of time t (``motion.place``; the
-        solid solver places them at the middle of each fluid step's sub-steps)."""
+        solid solver places them at the start of each fluid step's sub-steps; ``tick`` carries them on)."""
         if not self.moving_on:
             return
         from ..motion import place
